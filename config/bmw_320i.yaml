@@ -133,6 +133,9 @@
       mu_interval: [0.1, 1.0]              # friction range of the worst case when mu is unknown [-]
       mu_samples: 10                       # friction values scanned
       sideslip_sigma_factor: 2.0           # k: worst case over beta +- k sideslip_angle_stddev
+      warning_rule: static                 # static, or predictive: UNSTABLE only with loss predicted within the horizon
+      prediction_horizon: 1.5              # predictive rule: UNSTABLE when the time to loss is at most this [s]
+      predict: false                       # also compute time_to_loss_of_control under the static rule
     estimator:                             # the estimator node (docs/config.md estimator.*)
       state_topic: /vehstab/state          # VehicleState output topic (beta estimated)
       diagnostics_topic: /diagnostics      # DiagnosticArray output topic

@@ -30,10 +30,16 @@ EXPECTED_FIELDS = {
         "basin_distance", "basin_depth", "in_subcritical_region", "equilibrium_sideslip_angle",
         "equilibrium_yaw_rate", "eigenvalues_real", "eigenvalues_imag", "front_utilisation",
         "rear_utilisation",
+        # appended (issues 11 and 14): never reorder or retype the fields above
+        "time_to_loss_of_control", "lateral_acceleration_margin", "limit_kind", "saturating_axle",
     ],
 }
 LEVELS = ["STABLE", "LOW_MARGIN", "SUBCRITICAL", "UNSTABLE", "INVALID", "STALE", "NOT_APPLICABLE"]
 BOUNDARIES = ["BOUNDARY_NONE", "BOUNDARY_SADDLE_NODE", "BOUNDARY_HOPF"]
+LIMITS = ["LIMIT_NONE", "LIMIT_SPIN", "LIMIT_PLOUGH"]
+AXLES = ["AXLE_NONE", "AXLE_FRONT", "AXLE_REAR"]
+OLD_LOG = Path(__file__).resolve().parent / "fixtures" / "pre_append_v1.mcap"
+"""Recorded before the append (test/fixtures/README.md)."""
 
 
 def _value_for(field_type: str, index: int):
@@ -117,6 +123,54 @@ def test_boundary_constants_exist_and_are_distinct():
     values = [getattr(StabilityStatus, name) for name in BOUNDARIES]
     assert len(set(values)) == len(BOUNDARIES)
     assert StabilityStatus.BOUNDARY_NONE == StabilityStatus().boundary_type_left  # default = NONE
+
+
+@pytest.mark.parametrize("names", [LIMITS, AXLES], ids=["limit_kind", "saturating_axle"])
+def test_appended_constants_are_0_1_2_and_none_is_the_default(names):
+    assert [getattr(StabilityStatus, n) for n in names] == [0, 1, 2]
+    field = "limit_kind" if names is LIMITS else "saturating_axle"
+    assert getattr(StabilityStatus(), field) == getattr(StabilityStatus, names[0])
+
+
+def test_a_log_recorded_before_the_append_replays_in_the_current_layout():
+    """The replay path re-encodes the old statuses: every one deserialises as the installed
+    StabilityStatus with its recorded fields and the appended ones unknown (NaN / NONE)."""
+    from vehstab_core.logs.reader import open_log
+    from vehstab_core.logs.replay import ReplayOptions, plan_replay
+    from vehstab_core.logs.ros2msg import default_definition_source
+
+    with open_log(OLD_LOG) as log:
+        recorded = [m.message for m in log.decoded_messages(["/vehstab/stability"])]
+        assert not hasattr(recorded[0], "time_to_loss_of_control")  # really the old layout
+    options = ReplayOptions(all_topics=True, rate=1000.0)
+    with plan_replay(OLD_LOG, options, default_definition_source()) as plan:
+        assert plan.topics["/vehstab/stability"].upgrade is not None
+        assert plan.topics["/vehstab/state"].upgrade is None  # unchanged: bytes as recorded
+        statuses = [deserialize_message(m.data, StabilityStatus) for m in plan.schedule()
+                    if m.topic.recorded == "/vehstab/stability"]
+    assert len(statuses) == len(recorded) == 288
+    for old, new in zip(recorded, statuses):
+        assert (new.level, new.reason, new.sequence, new.source_sequence) == \
+            (old.level, old.reason, old.sequence, old.source_sequence)
+        assert new.steering_margin == old.steering_margin or math.isnan(old.steering_margin)
+        assert math.isnan(new.time_to_loss_of_control)
+        assert math.isnan(new.lateral_acceleration_margin)
+        assert (new.limit_kind, new.saturating_axle) == (StabilityStatus.LIMIT_NONE,
+                                                         StabilityStatus.AXLE_NONE)
+    levels = [s.level for s in statuses]
+    assert [lv for i, lv in enumerate(levels) if i == 0 or levels[i - 1] != lv] == [
+        StabilityStatus.STABLE, StabilityStatus.LOW_MARGIN, StabilityStatus.UNSTABLE,
+        StabilityStatus.STALE]
+
+
+def test_a_log_recorded_before_the_append_converts(tmp_path, capsys):
+    """`vehstab log check` decodes it (with its own schema) and `vehstab rerun --save` converts it."""
+    from vehstab_core.cli.app import main
+
+    assert main(["log", "check", str(OLD_LOG)]) == 0
+    out = tmp_path / "old.rrd"
+    assert main(["rerun", str(OLD_LOG), "--save", str(out)]) == 0, capsys.readouterr().err
+    assert out.stat().st_size > 0
 
 
 def test_message_definitions_are_installed():

@@ -93,6 +93,8 @@ def status_cdr(i: int, t_ns: int, level: int, margin: float, reason: str = "") -
         in_subcritical_region=level == 2, equilibrium_sideslip_angle=-0.01,
         equilibrium_yaw_rate=0.1, eigenvalues_real=np.array([-1.0, -2.0]),
         eigenvalues_imag=np.array([0.5, -0.5]), front_utilisation=0.4, rear_utilisation=0.3,
+        time_to_loss_of_control=math.inf, lateral_acceleration_margin=math.nan, limit_kind=0,
+        saturating_axle=0,
     )
     return bytes(ts.serialize_cdr(msg, STATUS))
 

@@ -183,3 +183,30 @@ def test_header_first_types() -> None:
     assert has_header_first(d, "diagnostic_msgs/msg/DiagnosticArray")
     assert not has_header_first(d, "diagnostic_msgs/msg/KeyValue")
     assert not has_header_first(d, "nope/msg/Missing")
+
+
+# -- old layouts (fields appended since the recording) ------------------------------------------
+_OLD = "std_msgs/Header header\nfloat64 a\nuint8 K=1\nuint8 k\n"
+_HEADER = ("\n" + "=" * 80 + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring "
+           "frame_id\n" + "=" * 80 + "\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+
+
+def test_layout_upgrade_appends_unknown_fields_and_refuses_other_changes() -> None:
+    from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+    from vehstab_core.logs.upgrade import layout_upgrade
+
+    name = "pkg/msg/T"
+    old, new = _OLD + _HEADER, _OLD + "# appended\nfloat64 b\nuint8 c\n" + _HEADER
+    assert layout_upgrade(name, old, old.replace("float64 a", "float64 a  # comment")) is None
+    data = serialize_dynamic(name, old)[name]({"header": {"stamp": {"sec": 3, "nanosec": 4},
+                                                          "frame_id": "f"}, "a": 0.5, "k": 7})
+    back = generate_dynamic(name, new)[name](layout_upgrade(name, old, new)(bytes(data)))
+    assert (back.header.stamp.sec, back.header.frame_id, back.a, back.k, back.c) == (
+        3, "f", 0.5, 7, 0)
+    assert math.isnan(back.b)
+    reordered = _OLD.replace("float64 a\nuint8 K=1\nuint8 k", "uint8 k\nfloat64 a") + _HEADER
+    with pytest.raises(LogSchemaError, match="field 1: recorded .*'a'.*current .*'k'"):
+        layout_upgrade(name, old, reordered)
+    with pytest.raises(LogSchemaError, match="not the current one with fields appended"):
+        layout_upgrade(name, old, old.replace("float64 a", "float32 a"))

@@ -47,3 +47,18 @@ float64[2] eigenvalues_real            # real parts of its Jacobian eigenvalues 
 float64[2] eigenvalues_imag            # imaginary parts [rad/s]
 float64 front_utilisation              # |front axle force| / its peak force at the current state [-]
 float64 rear_utilisation               # |rear axle force| / its peak force at the current state [-]
+
+# ---- appended (issues 11 and 14); logs recorded before carry none of these fields
+# limit kinds: which limit the car is near
+uint8 LIMIT_NONE=0                     # no limit near (or not known)
+uint8 LIMIT_SPIN=1                     # oversteer: loss of the equilibrium / basin (spin)
+uint8 LIMIT_PLOUGH=2                   # understeer: the front axle at its grip limit (plough)
+# axles
+uint8 AXLE_NONE=0                      # no axle saturating (or not known)
+uint8 AXLE_FRONT=1
+uint8 AXLE_REAR=2
+
+float64 time_to_loss_of_control        # predicted time until |beta| exceeds the loss bound with the inputs held [s]; +inf converging, NaN not computed
+float64 lateral_acceleration_margin    # remaining lateral acceleration to the steady-state grip limit [m/s^2]; NaN unknown
+uint8 limit_kind                       # one of the LIMIT_* constants above
+uint8 saturating_axle                  # one of the AXLE_* constants above

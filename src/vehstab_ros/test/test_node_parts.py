@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -124,6 +125,42 @@ def test_declare_refuses_bad_values_with_the_name(node, override, match):
         declare(node([override]), specs, {})
 
 
+@pytest.mark.parametrize("override, match", [
+    (Parameter("monitor.warning_rule", value="sometimes"),
+     r"monitor.warning_rule: 'sometimes' is not one of static, predictive"),
+    (Parameter("monitor.prediction_horizon", value=-1.0), r"monitor.prediction_horizon"),
+    (Parameter("monitor.predict", value="yes"), r"monitor.predict: wrong type"),
+])
+def test_monitor_refuses_bad_prediction_settings(override, match):
+    from vehstab_ros.monitor import MonitorNode
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(SettingsError, match=match):
+            MonitorNode(context=context, parameter_overrides=[override], autostart=False)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_monitor_takes_the_predictive_rule():
+    from vehstab_core.region.assess import WarningRule
+    from vehstab_ros.monitor import MonitorNode
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        node = MonitorNode(context=context, autostart=False, parameter_overrides=[
+            Parameter("monitor.warning_rule", value="predictive"),
+            Parameter("monitor.prediction_horizon", value=0.8)])
+        assert (node._options.warning_rule, node._options.prediction_horizon) == (
+            WarningRule.PREDICTIVE, 0.8)
+        assert not node._options.predict
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 # ---- QoS ------------------------------------------------------------------------------------------
 
 
@@ -169,6 +206,12 @@ def test_status_carries_the_assessment_and_its_source():
     assert msg.boundary_type_left == StabilityStatus.BOUNDARY_SADDLE_NODE
     assert msg.critical_steering_angle_right == -math.inf and msg.in_basin
     assert list(msg.eigenvalues_imag) == [0.5, -0.5]
+    assert math.isnan(msg.time_to_loss_of_control)  # not computed
+    assert status_to_msg(replace(a, time_to_loss_s=1.25), 6, src, seconds_to_stamp(1.0)
+                         ).time_to_loss_of_control == 1.25
+    assert math.isnan(msg.lateral_acceleration_margin)  # not in the core's Assessment yet
+    assert (msg.limit_kind, msg.saturating_axle) == (StabilityStatus.LIMIT_NONE,
+                                                     StabilityStatus.AXLE_NONE)
     assert LEVEL_NAMES[StabilityStatus.NOT_APPLICABLE] == "NOT_APPLICABLE"
     assert {int(k) for k in DIAGNOSTIC_LEVELS} == {int(lv) for lv in Level}
 

@@ -55,7 +55,8 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from std_msgs.msg import Float64
 from vehstab_core.errors import VehstabError
 from vehstab_core.inputs import InputLayer, InputProblem, ProblemKind, Reading
-from vehstab_core.region.assess import AssessOptions, Assessment, Level, StabilityMonitor
+from vehstab_core.region.assess import (AssessOptions, Assessment, Level, StabilityMonitor,
+                                        WarningRule)
 from vehstab_msgs.msg import StabilityStatus, VehicleState
 
 from vehstab_ros.diagnostics import STALE, DiagnosticStatusWrapper, Updater
@@ -117,6 +118,16 @@ MONITOR_SPECS: tuple[ParamSpec, ...] = (
               "(geometric, ends included) when friction is unknown", (2, 1000)),
     ParamSpec(_P + "sideslip_sigma_factor", _DEFAULT_OPTIONS.sideslip_sigma_factor,
               "k: worst case over beta +- k sideslip_angle_stddev", (0.0, 10.0)),
+    ParamSpec(_P + "warning_rule", _DEFAULT_OPTIONS.warning_rule.name.lower(), "what makes a "
+              "state UNSTABLE: static = no stable equilibrium or outside its basin; predictive "
+              "= that and loss of control predicted within prediction_horizon",
+              choices=tuple(rule.name.lower() for rule in WarningRule)),
+    ParamSpec(_P + "prediction_horizon", _DEFAULT_OPTIONS.prediction_horizon, "predictive "
+              "rule: UNSTABLE when the predicted time to loss of control is at most this",
+              (0.001, 60.0), unit="s"),
+    ParamSpec(_P + "predict", _DEFAULT_OPTIONS.predict, "compute time_to_loss_of_control "
+              "under the static rule too (the predictive rule always does; costs about twice "
+              "an assessment)"),
 )
 """Every parameter of the monitor besides ``preset`` and ``model.*``."""
 
@@ -133,7 +144,9 @@ def _assess_options(p: dict) -> AssessOptions:
         speed_margin_threshold=p[_P + "speed_margin_threshold"],
         basin_depth_fraction=p[_P + "basin_depth_fraction"],
         mu_interval=(mu_interval[0], mu_interval[1]), mu_samples=p[_P + "mu_samples"],
-        sideslip_sigma_factor=p[_P + "sideslip_sigma_factor"])
+        sideslip_sigma_factor=p[_P + "sideslip_sigma_factor"], predict=p[_P + "predict"],
+        warning_rule=WarningRule[p[_P + "warning_rule"].upper()],
+        prediction_horizon=p[_P + "prediction_horizon"])
 
 
 DIAGNOSTIC_LEVELS = {

@@ -6,7 +6,9 @@
 Works on our logs and on any ``ros2``-profile MCAP whose types are installed. By default only the
 inputs are replayed (every ``VehicleCommand`` and ``VehicleState`` topic), so that a live monitor's
 statuses are not mixed with the recorded ones; ``--all-topics`` replays everything. The recorded CDR
-bytes are published as they are: rclpy's ``Publisher.publish`` accepts ``bytes`` and hands them to
+bytes are published as they are (a topic recorded before fields were appended to its type is
+re-encoded in the installed layout first, the new fields unknown:
+:mod:`vehstab_core.logs.upgrade`): rclpy's ``Publisher.publish`` accepts ``bytes`` and hands them to
 ``rcl_publish_serialized_message`` (rclpy ``publisher.py``, Kilted), so nothing is deserialised.
 Each publisher offers the recorded publisher's reliability and durability with a ``keep_last``
 depth of ``--qos-depth``. Timing follows the recorded receive times divided by ``--rate``, on the
@@ -33,6 +35,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from vehstab_core.errors import VehstabError
 from vehstab_core.logs.replay import ReplayOptions, ReplayPlan, parse_remap, plan_replay
+from vehstab_core.logs.ros2msg import default_definition_source
 
 from vehstab_ros.log_topics import StopSignal, init_without_signals, message_class, rclpy_qos
 
@@ -163,7 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             rate=args.rate, start_offset_s=args.start, end_offset_s=args.end, loop=args.loop,
             topics=tuple(args.topics) if args.topics else None, all_topics=args.all_topics,
             remap=parse_remap(args.remap))
-        plan = plan_replay(args.log, options)
+        # the installed definitions: a log of an older layout is republished in the current one
+        plan = plan_replay(args.log, options, default_definition_source())
     except VehstabError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return 2
@@ -174,7 +178,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         node = Node("vehstab_replay")
         replayer = Replayer(node, plan, args.qos_depth, args.clock)
         topics = ", ".join(f"{t.recorded}" + (f" -> {t.published}" if t.published != t.recorded
-                                              else "") for t in plan.topics.values())
+                                              else "")
+                           + (" (older layout: appended fields unknown)" if t.upgrade else "")
+                           for t in plan.topics.values())
         print(f"replay: {plan.path}: {topics}", file=sys.stderr)
         missing = replayer.wait_for_subscribers(args.wait_for_subscriber, args.wait_timeout,
                                                 stop)

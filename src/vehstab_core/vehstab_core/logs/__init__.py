@@ -16,6 +16,7 @@ from .ros2msg import (
     SCHEMA_ENCODING, MESSAGE_ENCODING, SEPARATOR, MessageDefinitionSource, normalize_type_name,
     field_types, bundled_msgdefs_dir, default_definition_source
 )
+from .upgrade import root_fields, layout_upgrade
 from .writer import (
     PROFILE, METADATA_NAME, QosProfile, RecordingInfo, WriterOptions, WriteSummary, McapFileWriter,
     McapLogWriter, qos_profiles_yaml, parse_qos_profiles_yaml, software_version,
@@ -30,7 +31,8 @@ __all__ = [
     'has_header_first', 'duration_pair', 'INPUT_TYPES', 'ReplayOptions', 'ReplayTopic',
     'ScheduledMessage', 'ReplayPlan', 'plan_replay', 'parse_remap', 'SCHEMA_ENCODING',
     'MESSAGE_ENCODING', 'SEPARATOR', 'MessageDefinitionSource', 'normalize_type_name',
-    'field_types', 'bundled_msgdefs_dir', 'default_definition_source', 'PROFILE', 'METADATA_NAME',
+    'field_types', 'bundled_msgdefs_dir', 'default_definition_source', 'root_fields',
+    'layout_upgrade', 'PROFILE', 'METADATA_NAME',
     'QosProfile', 'RecordingInfo', 'WriterOptions', 'WriteSummary', 'McapFileWriter',
     'McapLogWriter', 'qos_profiles_yaml', 'parse_qos_profiles_yaml', 'software_version',
     'cdr_header_stamp_ns'

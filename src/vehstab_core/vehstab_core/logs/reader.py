@@ -83,6 +83,9 @@ class TopicInfo:
     """Offered QoS profiles recorded with the channel; empty if absent or unparseable."""
     metadata: Mapping[str, str]
     """The channel's metadata as stored."""
+    schema_text: str = ""
+    """The recorded schema (``ros2msg`` text: the definition, then its dependencies); what an
+    old log's layout is told from (:mod:`vehstab_core.logs.upgrade`)."""
 
 
 @dataclass(frozen=True)
@@ -363,6 +366,7 @@ class McapLogReader:
             message_encoding=channel.message_encoding,
             qos_profiles=_qos(channel.metadata),
             metadata=dict(channel.metadata),
+            schema_text=schema.data.decode("utf-8", "replace") if schema is not None else "",
         )
 
     def _scan_summary(self, header: Header, metadata: dict[str, dict[str, str]]) -> LogSummary:

@@ -14,6 +14,10 @@ it. The replay node (``vehstab_ros.replay``) only creates publishers and keeps t
   ``loop`` repeats the cut, each pass starting one mean message interval after the last message of
   the previous one.
 * Remapping: ``{recorded topic: published topic}``.
+* Old layouts: given the current message definitions, a topic recorded with an older layout of
+  its type (fields appended since) is re-encoded in the current one, the appended fields
+  "unknown" (:mod:`vehstab_core.logs.upgrade`); a layout that is not a prefix of the current one
+  is refused.
 
 Bad input raises the :class:`vehstab_core.errors.LogFileError` subclass of its cause, with a
 message that names the file; a bad option raises :class:`vehstab_core.errors.ConfigError`.
@@ -23,13 +27,15 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ConfigError
 from .errors import LogFormatError, LogSchemaError
 from .reader import McapLogReader, TopicInfo
+from .ros2msg import MessageDefinitionSource
+from .upgrade import layout_upgrade
 from .writer import QosProfile
 
 __all__ = ["INPUT_TYPES", "ReplayOptions", "ReplayTopic", "ScheduledMessage", "ReplayPlan",
@@ -104,6 +110,9 @@ class ReplayTopic:
     """The recorded publisher's offered QoS (the first one; a default if none was recorded)."""
     message_count: int
     """Messages of the topic in the whole log."""
+    upgrade: Callable[[bytes], bytes] | None = field(default=None, compare=False)
+    """Recorded CDR -> the current layout, for a log recorded before fields were appended;
+    None: published as recorded."""
 
 
 @dataclass(frozen=True)
@@ -115,7 +124,7 @@ class ScheduledMessage:
     topic: ReplayTopic
     """Where it goes."""
     data: bytes
-    """The CDR bytes as recorded."""
+    """The CDR bytes as recorded (in the current layout if the topic's was older)."""
     log_time_ns: int
     """Its recorded log time [ns] (the replayed clock, for ``/clock``)."""
     loop: int
@@ -164,7 +173,9 @@ class ReplayPlan:
                 last = m.log_time_ns
                 count += 1
                 offset = base_ns + round((m.log_time_ns - self.start_ns) / rate)
-                yield ScheduledMessage(offset, self.topics[m.topic], m.data, m.log_time_ns, loop)
+                topic = self.topics[m.topic]
+                data = m.data if topic.upgrade is None else topic.upgrade(m.data)
+                yield ScheduledMessage(offset, topic, data, m.log_time_ns, loop)
             if not self.options.loop:
                 return
             if first is None or last is None:
@@ -192,8 +203,27 @@ def _choose(path: Path, topics: Mapping[str, TopicInfo], options: ReplayOptions)
     return chosen
 
 
-def plan_replay(path: str | os.PathLike[str], options: ReplayOptions | None = None) -> ReplayPlan:
+def _upgrade(path: Path, info: TopicInfo, definitions: MessageDefinitionSource | None
+             ) -> Callable[[bytes], bytes] | None:
+    """The topic's converter to the current layout (None: as recorded, or no definition)."""
+    if definitions is None or not info.schema_text:
+        return None
+    try:
+        current = definitions.schema_text(info.type_name)
+    except LogSchemaError:  # not one we know: published as recorded, for its installed class
+        return None
+    try:
+        return layout_upgrade(info.type_name, info.schema_text, current)
+    except LogSchemaError as exc:
+        raise LogSchemaError(f"{path}: topic {info.topic}: {exc}") from None
+
+
+def plan_replay(path: str | os.PathLike[str], options: ReplayOptions | None = None,
+                definitions: MessageDefinitionSource | None = None) -> ReplayPlan:
     """Open ``path``, check it and choose what to replay (see the module docstring).
+
+    ``definitions``: the current message definitions (the installed ones in the replay node);
+    with them, topics recorded in an older layout are re-encoded in the current one.
 
     Raises
     ------
@@ -219,7 +249,8 @@ def plan_replay(path: str | os.PathLike[str], options: ReplayOptions | None = No
                     f"{info.message_encoding}, not ros2msg/cdr: cannot be published in ROS 2")
             qos = info.qos_profiles[0] if info.qos_profiles else QosProfile()
             chosen[name] = ReplayTopic(name, opts.remap.get(name, name), info.type_name, qos,
-                                       info.message_count)
+                                       info.message_count, _upgrade(reader.path, info,
+                                                                    definitions))
         published = [t.published for t in chosen.values()]
         if len(set(published)) != len(published):
             raise ConfigError(f"remapping sends two topics to one name: {published}")
