@@ -57,7 +57,6 @@ import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_prefix
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from vehstab_core.analysis.branches import bifurcation_diagram, stable_segments
 from vehstab_core.analysis.equilibria import find_equilibria
@@ -105,7 +104,8 @@ class Monitor:
     rear_axle = load_preset(REPO / "config/vehicle.yaml").model.vehicle.rear_axle_distance
 
     def __init__(self, ns: str, depth: int = 100, car_topics: bool = False) -> None:
-        self.topics = {"state": f"{ns}/state", "stability": f"{ns}/stability",
+        # the monitor's own topics move with its namespace (vehstab/state -> <ns>/vehstab/state)
+        self.topics = {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
                        "odom": f"{ns}/odom", "imu": f"{ns}/imu",
                        "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
         # car_topics: the input layer, profile odometry+imu, on this run's topics
@@ -121,9 +121,7 @@ class Monitor:
                   "-p", "monitor.inputs.friction.field:=data"] if car_topics else []
         self.proc = subprocess.Popen(
             [str(LIB / "monitor"), "--ros-args", *inputs,
-             "-p", f"monitor.state_topic:={ns}/state",
-             "-p", f"monitor.stability_topic:={ns}/stability",
-             "-p", f"monitor.diagnostics_topic:={ns}/diagnostics",
+             "-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
              "-p", f"monitor.state_depth:={depth}", "-p", f"monitor.qos.depth:={depth}",
              "-p", "monitor.stale_timeout:=3600.0"],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -376,9 +374,8 @@ def cost_figures(context, node: Node, executor, params, states: list, args, resu
                  ) -> None:
     """monitor_cost_us (our monitor node's callback, in process) and naive_cost_us (over
     DDS), into ``results``."""
-    mon = MonitorNode(context=context, node_name="bench_monitor", parameter_overrides=[
-        Parameter("monitor.stability_topic", value=f"/bench{secrets.token_hex(3)}/s"),
-        Parameter("monitor.state_topic", value=f"/bench{secrets.token_hex(3)}/x")])
+    mon = MonitorNode(context=context, node_name="bench_monitor",
+                      namespace=f"/bench{secrets.token_hex(3)}")
     msgs = [state_to_msg(s, k, "base_link", True) for k, s in enumerate(states)]
     costs = []
     for msg in msgs:
@@ -451,10 +448,10 @@ def simulator_rtf(rate: float, duration: float) -> tuple[float, dict]:
     def on_state(msg: VehicleState) -> None:
         seen.append((time.monotonic(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
 
-    node.create_subscription(VehicleState, f"{ns}/state", on_state,
+    node.create_subscription(VehicleState, f"{ns}/vehstab/state", on_state,
                              control_loop_qos("best_effort", 1000))
     proc = subprocess.Popen(
-        [str(LIB / "simulator"), "--ros-args", "-p", f"simulator.state_topic:={ns}/state",
+        [str(LIB / "simulator"), "--ros-args", "-r", f"__ns:={ns}",
          "-p", "simulator.real_time_factor:=0.0", "-p", f"simulator.rate:={rate}",
          "-p", f"simulator.duration:={duration}", "-p", "simulator.wait_for_subscribers:=1",
          "-p", "simulator.manoeuvre.type:=sine_with_dwell", "-p", "simulator.publish_clock:=false"],

@@ -35,6 +35,8 @@
         basin_steering_step: 0.002   # spacing of the basin grid in |delta| [rad]
         basin_speeds: 40             # speeds of the basin grid (geometric)
     # ---- node settings (never part of the model hash; every key documented in docs/config.md)
+    # Topics are not parameters: relative names (vehstab/state, ...), moved by namespaces
+    # (--ros-args -r __ns:=/car1) and remapping (-r vehstab/state:=/x); docs/nodes.md.
     simulator:
       rate: 100.0                          # state publishing rate = 1 / integration step [Hz]
       real_time_factor: 1.0                # simulated s per wall s; 0 = free-run [-]
@@ -42,9 +44,6 @@
       linger_time: 1.0                     # stay this long after the last state of a run [s]
       wait_for_subscribers: 0              # state subscriptions to wait for before starting
       wait_timeout: 10.0                   # longest wait for those subscribers [s]
-      state_topic: /vehstab/state          # VehicleState output topic
-      command_topic: /vehstab/command      # VehicleCommand input topic
-      friction_topic: /vehstab/road_friction # std_msgs/Float64 friction override; "" = none
       publish_clock: true                  # publish rosgraph_msgs/Clock on /clock
       frame_id: base_link                  # header.frame_id of the states
       qos:
@@ -64,9 +63,6 @@
         seed: 0                            # seed of the noise generator
       outputs: vehicle_state               # vehicle_state, car (Odometry + Imu + steering) or both
       car:                                 # the car topics (outputs car/both; docs/integration.md)
-        odometry_topic: /odom              # nav_msgs/Odometry
-        imu_topic: /imu                    # sensor_msgs/Imu (yaw rate, lateral acceleration)
-        steering_topic: /steering_angle    # std_msgs/Float64 road wheel angle [rad]
         odom_frame_id: odom                # header.frame_id of the odometry
         child_frame_id: base_link          # the twist's frame (and the IMU's)
         at_rear_axle: true                 # twist at the rear axle (Autoware's base_link), else at the CG
@@ -102,10 +98,7 @@
         patch_start_time: 3.0              # friction_step: entry into the patch [s]
         patch_duration: 0.0                # friction_step: time on the patch; 0 = to the end [s]
     monitor:
-      state_topic: vehstab/state           # VehicleState input topic (relative: namespaced)
-      stability_topic: vehstab/stability   # StabilityStatus output topic (relative)
-      diagnostics_topic: /diagnostics      # DiagnosticArray output topic
-      friction_topic: ""                   # std_msgs/Float64 friction estimate; "" = the states'
+      use_friction_topic: false            # friction from std_msgs/Float64 on vehstab/friction_estimate, not the states'
       region_file: ""                      # "" = installed <preset>.vsr, else cache, else computed
       cache_directory: ""                  # "" = $VEHSTAB_CACHE_DIR or ~/.cache/vehstab/regions
       quick_region: false                  # compute a missing region on the coarse quick grid
@@ -128,8 +121,6 @@
       prediction_horizon: 1.5              # predictive rule: UNSTABLE when the time to loss is at most this [s]
       predict: false                       # also compute time_to_loss_of_control under the static rule
     estimator:                             # the estimator node (docs/config.md estimator.*)
-      state_topic: /vehstab/state          # VehicleState output topic (beta estimated)
-      diagnostics_topic: /diagnostics      # DiagnosticArray output topic
       frame_id: base_link                  # header.frame_id of the states
       input_reliability: auto              # auto (follow the publishers), reliable, best_effort
       input_depth: 100                     # KEEP_LAST depth of the input subscriptions

@@ -51,8 +51,8 @@ def _estimator_args(ns: str, **inputs) -> list[str]:
         args += p(f"estimator.inputs.{quantity}.topic", f"{ns}/{topic}")
     for key, value in inputs.items():
         args += p(f"estimator.inputs.{key}", value)
-    return [*args, *p("estimator.state_topic", f"{ns}/state"),
-            *p("estimator.diagnostics_topic", f"{ns}/diagnostics"),
+    # in namespace ns: its states on <ns>/vehstab/state; /diagnostics remapped into it
+    return [*args, "-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
             *p("estimator.diagnostics_period", 0.1)]
 
 
@@ -60,18 +60,15 @@ def test_simulated_car_to_estimated_states(probe, processes):
     """simulator (outputs both) -> Odometry + Imu + steering -> estimator: one state per IMU
     message, on the IMU's stamp, with a finite beta close to the simulator's true one."""
     ns = f"/e{secrets.token_hex(4)}"
-    probe.subscribe(VehicleState, f"{ns}/state")
+    probe.subscribe(VehicleState, f"{ns}/vehstab/state")
     probe.subscribe(VehicleState, f"{ns}/true_state")
-    estimated, true = probe.received[f"{ns}/state"], probe.received[f"{ns}/true_state"]
+    estimated, true = probe.received[f"{ns}/vehstab/state"], probe.received[f"{ns}/true_state"]
     est = processes("estimator", *_estimator_args(ns))
-    assert probe.until(lambda: probe.node.count_publishers(f"{ns}/state") >= 1, 30.0), est.output
-    sim = processes("simulator", *p("simulator.outputs", "both"),
-                    *p("simulator.state_topic", f"{ns}/true_state"),
-                    *p("simulator.car.odometry_topic", f"{ns}/odom"),
-                    *p("simulator.car.imu_topic", f"{ns}/imu"),
-                    *p("simulator.car.steering_topic", f"{ns}/steering_angle"),
-                    *p("simulator.command_topic", f"{ns}/command"),
-                    *p("simulator.friction_topic", f"{ns}/road_friction"),
+    assert probe.until(lambda: probe.node.count_publishers(f"{ns}/vehstab/state") >= 1, 30.0), est.output
+    # the simulator in the same namespace (<ns>/odom, <ns>/imu, ...), its own VehicleState
+    # remapped out of the estimator's way
+    sim = processes("simulator", *p("simulator.outputs", "both"), "-r", f"__ns:={ns}",
+                    "-r", f"vehstab/state:={ns}/true_state",
                     *p("simulator.publish_clock", False),
                     *p("simulator.manoeuvre.type", "step_steer"),
                     *p("simulator.manoeuvre.steering_angle", 0.02),
@@ -111,9 +108,9 @@ def _diagnostic(probe, topic: str, accept, timeout: float = 20.0) -> DiagnosticS
 
 def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, processes):
     ns = f"/e{secrets.token_hex(4)}"
-    probe.subscribe(VehicleState, f"{ns}/state")
+    probe.subscribe(VehicleState, f"{ns}/vehstab/state")
     probe.subscribe(DiagnosticArray, f"{ns}/diagnostics")
-    states = probe.received[f"{ns}/state"]
+    states = probe.received[f"{ns}/vehstab/state"]
     est = processes("estimator", *_estimator_args(ns))
     qos = control_loop_qos("reliable", 10)
     odom = probe.node.create_publisher(Odometry, f"{ns}/odom", qos)
@@ -154,7 +151,9 @@ def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, process
     status = _diagnostic(probe, f"{ns}/diagnostics",
                          lambda s: s.level == DiagnosticStatus.ERROR)
     assert status.message == f"INVALID: input yaw_rate ({ns}/imu angular_velocity.z): value nan"
-    assert status.name == "estimator: sideslip estimator"
+    # through the one diagnostics helper: "<node name>: <task>", the preset as hardware_id
+    assert (status.name, status.hardware_id) == ("estimator: sideslip estimator",
+                                                 "vehstab preset vehicle")
     until_state(0.1, lambda s: math.isfinite(s.sideslip_angle))  # and back
     assert est.interrupt() == 0, est.output
 

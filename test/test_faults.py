@@ -96,6 +96,11 @@ def ns() -> str:
     return f"/f{secrets.token_hex(4)}"
 
 
+def in_namespace(ns: str) -> list[str]:
+    """A node's relative topics (vehstab/...) in ``ns``, its /diagnostics remapped into it."""
+    return ["-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics"]
+
+
 @pytest.fixture(scope="module")
 def region_path(tmp_path_factory) -> Path:
     from region_fixtures import region_for
@@ -148,13 +153,12 @@ def _feed_monitor(probe, ns, region_path, tmp_path, faults):
     """Start a monitor, feed it good, fault, good, fault, ..., good; return the first status per
     source_sequence, the fed messages, and the monitor's exit status after SIGINT."""
     statuses: list[StabilityStatus] = []
-    probe.node.create_subscription(StabilityStatus, f"{ns}/stability", statuses.append,
+    probe.node.create_subscription(StabilityStatus, f"{ns}/vehstab/stability", statuses.append,
                                    control_loop_qos("reliable", 10000))
-    pub = probe.node.create_publisher(VehicleState, f"{ns}/state",
+    pub = probe.node.create_publisher(VehicleState, f"{ns}/vehstab/state",
                                       control_loop_qos("reliable", 100))
-    args = ros_args(monitor__state_topic=f"{ns}/state", monitor__stability_topic=f"{ns}/stability",
-                    monitor__diagnostics_topic=f"{ns}/diagnostics",
-                    monitor__region_file=str(region_path), monitor__hold_time=0.0)
+    args = [*ros_args(monitor__region_file=str(region_path), monitor__hold_time=0.0),
+            *in_namespace(ns)]
     fed: list[tuple[VehicleState, str | None]] = []  # (state, fault name or None = good)
     with started("monitor", args, tmp_path) as mon:
         wait_for(lambda: pub.get_subscription_count() >= 1, spin=probe.spin,
@@ -345,22 +349,19 @@ def _rss_kb(pid: int) -> int:
 @pytest.mark.slow
 def test_1khz_for_a_minute_loses_nothing_and_memory_stays_bounded(probe, ns, region_path,
                                                                   tmp_path):
-    state_topic, stability_topic = f"{ns}/state", f"{ns}/stability"
+    state_topic, stability_topic = f"{ns}/vehstab/state", f"{ns}/vehstab/stability"
     out = tmp_path / "logs"
     rec_args = ros_args(recorder__output_dir=str(out), recorder__diagnostics_period_s=0.5,
                         recorder__topics=[state_topic, stability_topic])
-    mon_args = ros_args(monitor__state_topic=state_topic, monitor__stability_topic=stability_topic,
-                        monitor__diagnostics_topic=f"{ns}/diagnostics",
-                        monitor__region_file=str(region_path), monitor__state_depth=DEPTH,
-                        monitor__qos__depth=DEPTH)
-    sim_args = ros_args(simulator__state_topic=state_topic,
-                        simulator__command_topic=f"{ns}/command",
-                        simulator__friction_topic=f"{ns}/road_friction",
+    mon_args = [*ros_args(monitor__region_file=str(region_path), monitor__state_depth=DEPTH,
+                          monitor__qos__depth=DEPTH), *in_namespace(ns)]
+    sim_args = [*ros_args(
                         simulator__rate=1000.0, simulator__real_time_factor=1.0,
                         simulator__duration=LOAD_WALL_S, simulator__qos__depth=DEPTH,
                         simulator__manoeuvre__type="constant",
                         simulator__manoeuvre__steering_angle=STEER_RAD,
-                        simulator__wait_for_subscribers=2, simulator__wait_timeout=60.0)
+                        simulator__wait_for_subscribers=2, simulator__wait_timeout=60.0),
+                "-r", f"__ns:={ns}"]  # its topics (vehstab/state, ...) in the test's namespace
     n_states = int(round(LOAD_WALL_S * 1000))
     probe.watch_monitor(f"{ns}/diagnostics")
 

@@ -145,8 +145,9 @@ def _remapped(profile: str, ns: str, **extra) -> list[str]:
 
 
 def _monitor_args(ns: str, region: Path) -> list[str]:
-    return [*p("monitor.stability_topic", f"{ns}/stability"),
-            *p("monitor.diagnostics_topic", f"{ns}/diagnostics"),
+    """The monitor in namespace ``ns`` (status on <ns>/vehstab/stability; /diagnostics remapped
+    into it); its inputs are the absolute topics of :func:`_remapped`."""
+    return ["-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
             *p("monitor.region_file", region), *p("monitor.hold_time", 0.0)]
 
 
@@ -203,9 +204,10 @@ def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
                                "longitudinal_speed.timeout": 0.3,
                                "lateral_velocity.timeout": 0.3}),
                         # and QoS through rclpy's QoSOverridingOptions (issue 11, section 2)
-                        *p(f"qos_overrides.{ns}/stability.publisher.reliability", "best_effort"))
-    probe.subscribe(StabilityStatus, f"{ns}/stability", reliability="best_effort")
-    statuses = probe.received[f"{ns}/stability"]
+                        *p(f"qos_overrides.{ns}/vehstab/stability.publisher.reliability",
+                           "best_effort"))
+    probe.subscribe(StabilityStatus, f"{ns}/vehstab/stability", reliability="best_effort")
+    statuses = probe.received[f"{ns}/vehstab/stability"]
     qos = control_loop_qos("reliable", 10)
     odom = probe.node.create_publisher(Odometry, f"{ns}/odom", qos)
     imu = probe.node.create_publisher(Imu, f"{ns}/imu", control_loop_qos("best_effort", 10))
@@ -221,7 +223,8 @@ def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
         imu.publish(_imu(1.0, r_imu, 3.0))
 
     first = _until_status(probe, statuses, publish_all, lambda s: s.level != Level.STALE)
-    status_qos = probe.node.get_publishers_info_by_topic(f"{ns}/stability")[0].qos_profile
+    status_qos = probe.node.get_publishers_info_by_topic(
+        f"{ns}/vehstab/stability")[0].qos_profile
     assert status_qos.reliability == ReliabilityPolicy.BEST_EFFORT  # default: reliable
     region = load_region(region_path, PRESET.hash)
     want = _expected(region, delta, vx, math.atan2(vy, vx), r)  # yaw rate from the IMU
@@ -274,8 +277,8 @@ def test_autoware_profile(probe, processes, region_path, interfaces):
     ns = f"/t{secrets.token_hex(4)}"
     monitor = processes(*_monitor_args(ns, region_path), *_remapped("autoware", ns),
                         env=interfaces)
-    probe.subscribe(StabilityStatus, f"{ns}/stability")
-    statuses = probe.received[f"{ns}/stability"]
+    probe.subscribe(StabilityStatus, f"{ns}/vehstab/stability")
+    statuses = probe.received[f"{ns}/vehstab/stability"]
     qos = control_loop_qos("reliable", 10)
     kin = probe.node.create_publisher(Odometry, f"{ns}/localization/kinematic_state", qos)
     vel = probe.node.create_publisher(VelocityReport, f"{ns}/vehicle/status/velocity_status", qos)
@@ -312,8 +315,8 @@ def test_ackermann_profile_says_the_steering_is_a_command(probe, processes, regi
     ns = f"/t{secrets.token_hex(4)}"
     monitor = processes(*_monitor_args(ns, region_path), *_remapped("ackermann+odometry", ns),
                         env=interfaces)
-    probe.subscribe(StabilityStatus, f"{ns}/stability")
-    statuses = probe.received[f"{ns}/stability"]
+    probe.subscribe(StabilityStatus, f"{ns}/vehstab/stability")
+    statuses = probe.received[f"{ns}/vehstab/stability"]
     qos = control_loop_qos("reliable", 10)
     drive = probe.node.create_publisher(AckermannDriveStamped, f"{ns}/drive", qos)
     odom = probe.node.create_publisher(Odometry, f"{ns}/odom", qos)
@@ -392,18 +395,16 @@ def test_simulated_car_topics_through_the_odometry_imu_profile(probe, processes,
 
     ns = f"/t{secrets.token_hex(4)}"
     l_r = PRESET.model.vehicle.rear_axle_distance
-    probe.subscribe(StabilityStatus, f"{ns}/stability")
-    probe.subscribe(VehicleState, f"{ns}/state")
-    statuses, states = probe.received[f"{ns}/stability"], probe.received[f"{ns}/state"]
+    probe.subscribe(StabilityStatus, f"{ns}/vehstab/stability")
+    probe.subscribe(VehicleState, f"{ns}/vehstab/state")
+    statuses = probe.received[f"{ns}/vehstab/stability"]
+    states = probe.received[f"{ns}/vehstab/state"]
     monitor = processes(*_monitor_args(ns, region_path),
                         *_remapped("odometry+imu", ns, cg_offset_x=l_r))
-    assert probe.until(lambda: probe.node.count_publishers(f"{ns}/stability") >= 1, 30.0)
-    sim = processes(*p("simulator.outputs", "both"), *p("simulator.state_topic", f"{ns}/state"),
-                    *p("simulator.car.odometry_topic", f"{ns}/odom"),
-                    *p("simulator.car.imu_topic", f"{ns}/imu"),
-                    *p("simulator.car.steering_topic", f"{ns}/steering_angle"),
-                    *p("simulator.command_topic", f"{ns}/command"),
-                    *p("simulator.friction_topic", f"{ns}/road_friction"),
+    assert probe.until(lambda: probe.node.count_publishers(f"{ns}/vehstab/stability") >= 1,
+                       30.0), monitor.output
+    # the simulator in the same namespace: <ns>/vehstab/state, <ns>/odom, <ns>/imu, ...
+    sim = processes(*p("simulator.outputs", "both"), "-r", f"__ns:={ns}",
                     *p("simulator.publish_clock", False),
                     *p("simulator.manoeuvre.type", "ramp_steer"),
                     *p("simulator.manoeuvre.start_time", 0.0),

@@ -170,23 +170,24 @@ def region_path(tmp_path_factory) -> Path:
 
 @pytest.fixture
 def topics() -> dict[str, str]:
+    """A namespace of the test's own: the nodes' relative topics (vehstab/...) land in it."""
     ns = f"/t{secrets.token_hex(4)}"
-    return {"state": f"{ns}/state", "stability": f"{ns}/stability",
-            "diagnostics": f"{ns}/diagnostics", "command": f"{ns}/command",
-            "friction": f"{ns}/road_friction"}
+    return {"ns": ns, "state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
+            "diagnostics": f"{ns}/diagnostics", "command": f"{ns}/vehstab/command",
+            "friction": f"{ns}/vehstab/road_friction"}
+
+
+def in_namespace(topics) -> list[str]:
+    """The node in the test's namespace, and its /diagnostics remapped into it."""
+    return ["-r", f"__ns:={topics['ns']}", "-r", f"/diagnostics:={topics['diagnostics']}"]
 
 
 def simulator_args(topics, *extra: str) -> list[str]:
-    return ["-p", f"simulator.state_topic:={topics['state']}",
-            "-p", f"simulator.command_topic:={topics['command']}",
-            "-p", f"simulator.friction_topic:={topics['friction']}", *extra]
+    return [*in_namespace(topics), *extra]
 
 
 def monitor_args(topics, region: Path, *extra: str) -> list[str]:
-    return ["-p", f"monitor.state_topic:={topics['state']}",
-            "-p", f"monitor.stability_topic:={topics['stability']}",
-            "-p", f"monitor.diagnostics_topic:={topics['diagnostics']}",
-            "-p", f"monitor.region_file:={region}", *extra]
+    return [*in_namespace(topics), "-p", f"monitor.region_file:={region}", *extra]
 
 
 def p(name: str, value) -> list[str]:
@@ -393,7 +394,8 @@ def test_monitor_lifecycle_through_change_state(probe, processes, topics, region
                     "-r", f"__node:={name}", args=("--wait-for-manager",))
     bad = processes("monitor", *monitor_args(topics, bad_region), "-r", f"__node:={name}_bad",
                     args=("--wait-for-manager",))
-    lc, lc_bad = Lifecycle(probe, f"/{name}"), Lifecycle(probe, f"/{name}_bad")
+    ns = topics["ns"]  # the nodes are in the test's namespace, their services too
+    lc, lc_bad = Lifecycle(probe, f"{ns}/{name}"), Lifecycle(probe, f"{ns}/{name}_bad")
     assert lc.state() == "unconfigured" and sub.get_publisher_count() == 0, mon.output
     # configure fails on the corrupt region: FAILURE, still unconfigured, the reason logged
     assert not lc_bad.transition(Transition.TRANSITION_CONFIGURE)
@@ -593,9 +595,7 @@ def test_monitor_computes_a_missing_region_once_and_caches_it(probe, processes, 
     # other model values than any installed region: the monitor must compute its own
     other = [*p("model.vehicle.mass", 1700.0), *p("monitor.quick_region", True),
              *p("monitor.cache_directory", tmp_path)]
-    args = ["-p", f"monitor.state_topic:={topics['state']}",
-            "-p", f"monitor.stability_topic:={topics['stability']}",
-            "-p", f"monitor.diagnostics_topic:={topics['diagnostics']}", *other]
+    args = [*in_namespace(topics), *other]
     first = processes("monitor", *args)
     assert first.wait_for_output(r"computing it once", 30.0), first.output
     assert first.wait_for_output(r"region .*\(computed", 300.0), first.output
@@ -636,12 +636,8 @@ def test_bringup_stack_scenario_goes_through_the_estimator(processes, topics, tm
                                                            region_path):
     """bringup.scenario stack: simulator -> car topics -> estimator -> monitor -> recorder."""
     out = tmp_path / "out"
-    ns = topics["state"].rsplit("/", 1)[0]
-    car = [*p("simulator.car.odometry_topic", f"{ns}/odom"),
-           *p("simulator.car.imu_topic", f"{ns}/imu"),
-           *p("simulator.car.steering_topic", f"{ns}/steering_angle")]
-    run = processes("bringup", *simulator_args(topics, *p("simulator.real_time_factor", 4.0),
-                                               *car),
+    ns = topics["ns"]  # the car topics are relative too: <ns>/odom, <ns>/imu, ...
+    run = processes("bringup", *simulator_args(topics, *p("simulator.real_time_factor", 4.0)),
                     *monitor_args(topics, region_path), *p("bringup.output_directory", out),
                     *p("bringup.scenario", "stack"), *p("bringup.max_duration", 3.0))
     assert run.wait(120.0) == 0, run.output

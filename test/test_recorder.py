@@ -311,7 +311,7 @@ def test_full_disk_is_an_error_on_diagnostics_and_the_data_before_it_is_kept(pro
 
 
 def test_bad_parameter_is_refused_with_status_2(tmp_path):
-    with started("recorder", ros_args(recorder__topics=["relative/name"]), tmp_path) as rec:
+    with started("recorder", ros_args(recorder__topics=["not a name!"]), tmp_path) as rec:
         assert rec.wait() == 2
         assert "recorder.topics" in rec.output and "Traceback" not in rec.output
     with started("recorder", ["stray"], tmp_path, tag="2") as rec:

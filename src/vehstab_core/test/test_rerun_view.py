@@ -332,3 +332,34 @@ def test_hook_into_the_vehstab_cli(tmp_path: Path, capsys: pytest.CaptureFixture
     assert cli.main(["log", "check", str(log.path)]) == 0
     err = capsys.readouterr().err
     assert "vehstab rerun: error: " in err and "missing.mcap" in err and "Traceback" not in err
+
+
+def _time_ns(path: Path, entity: str, timeline: str) -> list[int]:
+    """The values of one time line of one entity's rows [ns]."""
+    values: list[int] = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            values += batch.column(batch.schema.get_field_index(timeline)).cast(
+                "int64").to_pylist()
+    return values
+
+
+def test_time_line_is_the_stamps_not_the_bursty_receive_times(tmp_path: Path) -> None:
+    """Delivered in bursts (every 0.1 s, as on a loaded machine), a steering ramp stamped every
+    10 ms stays a straight line on ``time``: each row's time is its message's stamp (statuses:
+    the judged state's ``source_stamp``); ``log_time`` keeps the receive times."""
+    path, dt_ns = tmp_path / "bursts.mcap", 10_000_000
+    received = [T0 + (i // 10 + 1) * 10 * dt_ns + i for i in range(60)]  # ten at a time, late
+    with McapFileWriter(open(path, "wb"), definitions()) as w:
+        for i in range(60):
+            t = T0 + i * dt_ns
+            w.write("/s", STATE, state_cdr(i, t, 0.0, 0.0, 0.001 * i, 20.0), received[i], t)
+            w.write("/st", STATUS, status_cdr(i, t, 0, 0.01), received[i] + 5, t)
+    log_to_rerun(path, save=tmp_path / "bursts.rrd")
+    rrd = tmp_path / "bursts.rrd"
+    for entity, late in (("/signals/steering_angle", 0), ("/margins/steering_margin", 5)):
+        assert _time_ns(rrd, entity, "time") == [i * dt_ns for i in range(60)], entity
+        assert _time_ns(rrd, entity, "log_time") == [r + late for r in received], entity
+    delta = column(rrd, "/signals/steering_angle", "Scalars:scalars")
+    assert [v[0] for v in delta] == pytest.approx([0.001 * i for i in range(60)])

@@ -161,6 +161,38 @@ def test_monitor_takes_the_predictive_rule():
         rclpy.try_shutdown(context=context)
 
 
+@pytest.mark.parametrize("namespace, prefix", [("", ""), ("/car1", "/car1")])
+def test_every_node_s_topics_follow_its_namespace(namespace, prefix):
+    """No topic parameters: the default namespace keeps /vehstab/..., another one moves every
+    topic of the simulator, the estimator and the recorder (the monitor: test_nodes.py)."""
+    from vehstab_ros.estimator import EstimatorNode
+    from vehstab_ros.recorder import Recorder
+    from vehstab_ros.simulator import SimulatorNode
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    made = []
+    try:
+        sim = SimulatorNode(context=context, namespace=namespace or None, parameter_overrides=[
+            Parameter("simulator.outputs", value="both")])
+        est = EstimatorNode(context=context, namespace=namespace or None)
+        rec = Recorder(context=context, namespace=namespace or None)
+        made = [sim, est, rec]
+        published = {t for n in (sim, est) for t, _ in n.get_publisher_names_and_types_by_node(
+            n.get_name(), n.get_namespace())}
+        assert {f"{prefix}/vehstab/state", f"{prefix}/odom", f"{prefix}/imu",
+                f"{prefix}/steering_angle", "/clock", "/diagnostics"} <= published
+        subscribed = {t for t, _ in sim.get_subscriber_names_and_types_by_node(
+            sim.get_name(), sim.get_namespace())}
+        assert {f"{prefix}/vehstab/command", f"{prefix}/vehstab/road_friction"} <= subscribed
+        assert rec.topics == [f"{prefix}/vehstab/command", f"{prefix}/vehstab/state",
+                                f"{prefix}/vehstab/stability", "/diagnostics"]
+    finally:
+        for n in made:
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 # ---- QoS ------------------------------------------------------------------------------------------
 
 
@@ -258,15 +290,36 @@ def test_bringup_node_list():
 # ---- launch file ---------------------------------------------------------------------------------
 
 
-def test_launch_file_names_installed_executables():
-    """Static check (no launch package needed): the file parses and starts existing executables."""
+def _launch_literal(tree: ast.Module, name: str):
+    return ast.literal_eval(next(n.value for n in tree.body if isinstance(n, ast.Assign)
+                                 and getattr(n.targets[0], "id", "") == name))
+
+
+def test_launch_file_names_installed_executables_and_declared_parameters():
+    """Static check (no launch package here): the file parses, has the bring-up's scenarios,
+    starts existing executables, and every parameter it sets is declared by that node with a
+    value it accepts."""
+    from vehstab_ros.recorder import RECORDER_SPECS
+
     path = REPO / "src/vehstab_ros/launch/vehstab.launch.py"
     tree = ast.parse(path.read_text())
-    nodes = next(n.value for n in tree.body if isinstance(n, ast.Assign)
-                 and getattr(n.targets[0], "id", "") == "NODES")
-    names = ast.literal_eval(nodes)
+    nodes, extra = _launch_literal(tree, "NODES"), _launch_literal(tree, "SCENARIO_PARAMETERS")
+    scenario = next(spec for spec in BRINGUP_SPECS if spec.name == "bringup.scenario")
+    assert set(nodes) == set(extra) == set(scenario.choices)
+    assert nodes["stack"] == ("simulator", "estimator", "monitor", "recorder")
     setup = (REPO / "src/vehstab_ros/setup.py").read_text()
-    assert names and all(f'"{n}": "vehstab_ros.' in setup for n in names)
+    for names in nodes.values():
+        assert names and all(f'"{n}": "vehstab_ros.' in setup for n in names)
+    specs = {"simulator": SIMULATOR_SPECS, "monitor": MONITOR_SPECS,
+             "estimator": ESTIMATOR_SPECS, "recorder": RECORDER_SPECS}
+    for scenario_name, per_node in extra.items():
+        for executable, params in per_node.items():
+            assert executable in nodes[scenario_name]
+            declared = {spec.name: spec for spec in specs[executable]}
+            for name, value in params.items():
+                spec = declared[name]  # KeyError: not a parameter of that node
+                assert type(value) is type(spec.default), name
+                assert spec.choices is None or value in spec.choices, name
     assert (paths.share_directory() / "launch/vehstab.launch.py").is_file()
 
 
@@ -282,4 +335,4 @@ def test_launch_description():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     description = module.generate_launch_description()
-    assert len(description.entities) == 3
+    assert len(description.entities) == 3 + 3 + 4  # three arguments, both scenarios' nodes

@@ -22,8 +22,8 @@ Adding a node to the bring-up is one entry in :data:`NODES` (a name and a factor
 ``bringup.scenario: stack`` runs the integration path instead (:data:`STACK_NODES`): the
 simulator publishes what a car publishes (``simulator.outputs: car``: Odometry + Imu +
 steering), the ``estimator`` node reads those topics (the bring-up wires its inputs to the
-simulator's car topics) and publishes VehicleState with the estimated beta on the monitor's
-``monitor.state_topic``, which the monitor assesses; the recorder also records the car topics.
+simulator's car topics) and publishes VehicleState with the estimated beta on
+``vehstab/state``, which the monitor assesses; the recorder also records the car topics.
 The spin is still judged on the simulator's true trajectory.
 
 A recorder (:mod:`vehstab_ros.recorder`) records the nodes' topics into the output directory:
@@ -53,6 +53,7 @@ from vehstab_core.region.assess import Level
 from vehstab_core.errors import VehstabError
 from vehstab_msgs.msg import StabilityStatus
 
+from vehstab_ros import topics
 from vehstab_ros.bringup_logs import finish_logs, make_bridge, make_recorder, split_rerun_flag
 from vehstab_ros.estimator import EstimatorNode
 from vehstab_ros.executors import EXECUTOR_KINDS, make_executor
@@ -307,23 +308,23 @@ def _node_overrides(context, entries: list[NodeEntry], stack: bool
     return out
 
 
-_CAR_INPUTS = {"odometry_topic": ("longitudinal_speed", "lateral_velocity"),
-               "imu_topic": ("yaw_rate", "lateral_acceleration"),
-               "steering_topic": ("steering_angle",)}
-"""simulator.car.<topic> -> the estimator's inputs read from it (profile odometry+imu)."""
+_CAR_INPUTS = {topics.ODOMETRY: ("longitudinal_speed", "lateral_velocity"),
+               topics.IMU: ("yaw_rate", "lateral_acceleration"),
+               topics.STEERING: ("steering_angle",)}
+"""The simulator's car topic -> the estimator's inputs read from it (profile odometry+imu)."""
 
 
 def _car_topics(sim: SimulatorNode) -> list[str]:
-    return [sim.settings[f"simulator.car.{key}"] for key in _CAR_INPUTS]
+    """The simulator's car topics, fully qualified (its namespace and remappings applied)."""
+    return [sim.resolve_topic_name(name) for name in _CAR_INPUTS]
 
 
-def _stack_wiring(sim: SimulatorNode, mon: MonitorNode) -> list[Parameter]:
-    """The estimator between the simulator's car topics and the monitor's state topic."""
-    wiring = [Parameter(f"estimator.inputs.{quantity}.topic", Parameter.Type.STRING,
-                        sim.settings[f"simulator.car.{key}"])
-              for key, quantities in _CAR_INPUTS.items() for quantity in quantities]
-    return wiring + [Parameter("estimator.state_topic", Parameter.Type.STRING,
-                               mon.get_parameter("monitor.state_topic").value)]
+def _stack_wiring(sim: SimulatorNode) -> list[Parameter]:
+    """The estimator's inputs on the simulator's car topics (its output, vehstab/state, is the
+    monitor's input by name)."""
+    return [Parameter(f"estimator.inputs.{quantity}.topic", Parameter.Type.STRING,
+                      sim.resolve_topic_name(name))
+            for name, quantities in _CAR_INPUTS.items() for quantity in quantities]
 
 
 def _make_nodes(context, nodes: list[Node], entries: list[NodeEntry], stack: bool
@@ -334,7 +335,7 @@ def _make_nodes(context, nodes: list[Node], entries: list[NodeEntry], stack: boo
     for entry in entries:
         extra = overrides.get(entry.name, [])
         if entry.name == "estimator":
-            extra = extra + _stack_wiring(by_name["simulator"], by_name["monitor"])
+            extra = extra + _stack_wiring(by_name["simulator"])
         # No parameter services in here: each node's seven services would be in every wait
         # set of the executor, which costs more than the nodes' own work at 100 Hz.
         node = entry.factory(context=context, parameter_overrides=extra or None,
@@ -351,7 +352,7 @@ def _build_graph(context, nodes: list[Node], rerun_target: str | None) -> _Graph
     by_name = _make_nodes(context, nodes, STACK_NODES if stack else NODES, stack)
     sim, mon, est = by_name["simulator"], by_name["monitor"], by_name.get("estimator")
     observer = ObserverNode(
-        context=context, stability_topic=mon.get_parameter("monitor.stability_topic").value,
+        context=context, stability_topic=mon.stability_topic,
         spin_bound=sim.sim.options.spin_out_sideslip_angle,
         start_parameter_services=False)
     sim.sample_listeners.append(observer.on_sample)
@@ -365,8 +366,7 @@ def _build_graph(context, nodes: list[Node], rerun_target: str | None) -> _Graph
                                     >= len(est.layer.topics()))
     nodes.append(observer)
     # The recorder: the nodes' topics, into the output directory, from the first state on.
-    state_topic = mon.get_parameter("monitor.state_topic").value if stack \
-        else sim.settings["simulator.state_topic"]
+    state_topic = mon.state_topic  # the simulator's (or in the stack, the estimator's) output
     rec = make_recorder(context, sim, mon, observer.settings[_B + "output_directory"],
                         state_topic=state_topic,
                         extra_topics=_car_topics(sim) if stack else (),

@@ -1,8 +1,8 @@
 """The bring-up's logs: the recorder's MCAP files converted to rerun recordings, and ``--rerun``.
 
 ``bringup`` runs a :class:`vehstab_ros.recorder.Recorder` (:func:`make_recorder`) with the
-simulator and the monitor: on their topics (the simulator's command and state topics, the monitor's
-stability and diagnostics topics), into the bring-up's output directory; the other ``recorder.*``
+simulator and the monitor: on their topics (vehstab/command, vehstab/state, vehstab/stability and
+/diagnostics, as the nodes resolve them), into the bring-up's output directory; the other ``recorder.*``
 parameters apply as given. The simulator's clock starts once the recorder has subscribed the
 states and the statuses, so the log holds the run from its first state. At the end, :func:`finish_logs` finishes the recorder's file(s) and
 converts each into an ``.rrd`` beside it with the monitor's region as overlays (boundary curves at
@@ -23,6 +23,8 @@ from typing import Any
 
 from rclpy.parameter import Parameter
 from vehstab_core.errors import VehstabError
+
+from vehstab_ros import topics
 
 __all__ = ["split_rerun_flag", "make_recorder", "make_bridge", "finish_logs"]
 
@@ -69,12 +71,11 @@ def make_recorder(context: Any, simulator: Any, monitor: Any, output_dir: str | 
     recorded too (the car topics of the stack scenario)."""
     from vehstab_ros.recorder import Recorder
 
-    topics = [simulator.settings["simulator.command_topic"],
-              state_topic or simulator.settings["simulator.state_topic"],
-              monitor.get_parameter("monitor.stability_topic").value,
-              monitor.get_parameter("monitor.diagnostics_topic").value, *extra_topics]
-    topics = [monitor.resolve_topic_name(t) for t in topics]  # the recorder takes full names
-    overrides = [Parameter("recorder.topics", value=list(dict.fromkeys(topics))),
+    names = [simulator.resolve_topic_name(topics.COMMAND),
+             state_topic or simulator.resolve_topic_name(topics.STATE),
+             monitor.stability_topic, monitor.resolve_topic_name(topics.DIAGNOSTICS),
+             *extra_topics]  # fully qualified: the recorder node resolves nothing further
+    overrides = [Parameter("recorder.topics", value=list(dict.fromkeys(names))),
                  Parameter("recorder.output_dir", value=str(output_dir))]
     return Recorder(context=context, parameter_overrides=overrides, **node_options)
 

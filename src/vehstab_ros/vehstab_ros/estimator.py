@@ -12,7 +12,8 @@
   (the preset's model, settings ``estimator.<EstimatorSettings field>``) with delta, V_x, r and
   a_y as the layer delivers them (a_y at the centre of gravity; NaN when not configured: the
   filter then runs on the yaw rate alone, status ``predict_only``).
-* Publishes ``vehstab_msgs/VehicleState`` on ``estimator.state_topic`` (``/vehstab/state``):
+* Publishes ``vehstab_msgs/VehicleState`` on ``vehstab/state`` (relative: ``/vehstab/state``
+  in the default namespace; moved by ``-r __ns:=/car1``, remapped by ``-r vehstab/state:=/x``):
   stamp = the trigger input's stamp, ``sequence`` = the number of the trigger message (from 0),
   ``sideslip_angle`` and ``sideslip_angle_stddev`` the filter's beta and 1-sigma (the monitor
   turns the latter into a worst case), ``yaw_rate`` the filter's r, steering and V_x as read,
@@ -22,9 +23,11 @@
   NaN values (stamped with the node's clock), so a monitor downstream reports INVALID at once;
   a missing or late input (STALE) publishes nothing (the monitor's own timeout reports it).
   Both are counted and named in ``/diagnostics``.
-* ``/diagnostics`` every ``estimator.diagnostics_period``: OK (filter ``ok``), WARN (the
-  filter's ``predict_only``, ``hold``, ``low_speed``, ``reset``, ``clamped``), ERROR (an
-  INVALID input), STALE (nothing yet, or a STALE input), with the counts per status.
+* ``/diagnostics`` every ``estimator.diagnostics_period`` (:class:`vehstab_ros.diagnostics.Updater`,
+  status ``<node name>: sideslip estimator``, hardware_id ``vehstab preset <preset>`` like the
+  monitor's: the same vehicle): OK (filter ``ok``), WARN (the filter's ``predict_only``,
+  ``hold``, ``low_speed``, ``reset``, ``clamped``), ERROR (an INVALID input), STALE (nothing
+  yet, or a STALE input), with the counts per status.
 
 Nothing numerical here: the layer and the filter are vehstab_core's.
 """
@@ -35,7 +38,7 @@ import sys
 from collections import Counter
 from collections.abc import Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -45,17 +48,22 @@ from vehstab_core.estimation.estimator import (EstimatorSettings, EstimatorStatu
 from vehstab_core.inputs import BetaSource, InputLayer, InputProblem, ProblemKind, Reading
 from vehstab_msgs.msg import VehicleState
 
+from vehstab_ros import topics
+from vehstab_ros.diagnostics import ERROR, OK, STALE, WARN, DiagnosticStatusWrapper, Updater
 from vehstab_ros.inputs import InputSubscriptions, check_types, declare_inputs
 from vehstab_ros.messages import seconds_to_stamp
 from vehstab_ros.qos import RELIABILITIES, control_loop_qos
 from vehstab_ros.runner import run_node
 from vehstab_ros.settings import ParamSpec, SettingsError, declare, declare_model, declare_preset
 
-__all__ = ["ESTIMATOR_SPECS", "FILTER_SPECS", "DEFAULT_PROFILE", "EstimatorNode", "main"]
+__all__ = ["ESTIMATOR_SPECS", "FILTER_SPECS", "DEFAULT_PROFILE", "DIAGNOSTIC_TASK",
+           "EstimatorNode", "main"]
 
 _P = "estimator."
 DEFAULT_PROFILE = "odometry+imu"
 """The input profile when ``estimator.inputs.profile`` is not given."""
+DIAGNOSTIC_TASK = "sideslip estimator"
+"""The estimator's diagnostics task: the status ``<node name>: sideslip estimator``."""
 
 _FILTER_TEXT = {  # EstimatorSettings field -> (description, unit)
     "sideslip_process_stddev": ("process noise density of beta", "rad/sqrt(s)"),
@@ -79,8 +87,6 @@ FILTER_SPECS: tuple[ParamSpec, ...] = tuple(
 """The filter's settings (``EstimatorSettings``; the ``estimator`` section of a preset)."""
 
 ESTIMATOR_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec(_P + "state_topic", "/vehstab/state", "VehicleState output topic"),
-    ParamSpec(_P + "diagnostics_topic", "/diagnostics", "DiagnosticArray output topic"),
     ParamSpec(_P + "frame_id", "base_link", "header.frame_id of the states"),
     ParamSpec(_P + "input_reliability", "auto", "reliability of the input subscriptions; auto = "
               "follow the publishers", choices=("auto",) + RELIABILITIES),
@@ -154,15 +160,16 @@ class EstimatorNode(Node):
         group, timers = MutuallyExclusiveCallbackGroup(), MutuallyExclusiveCallbackGroup()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._state_pub = self.create_publisher(
-            VehicleState, p[_P + "state_topic"],
+            VehicleState, topics.STATE,
             control_loop_qos(p[_P + "qos.reliability"], p[_P + "qos.depth"]),
             callback_group=group)
-        self._diag_pub = self.create_publisher(DiagnosticArray, p[_P + "diagnostics_topic"], 10)
+        self._diagnostics = Updater(self, p[_P + "diagnostics_period"], topics.DIAGNOSTICS,
+                                    clock=steady, callback_group=timers)
+        self._diagnostics.hardware_id = f"vehstab preset {self.preset}"
+        self._diagnostics.add(DIAGNOSTIC_TASK, self._diagnose)
         self.input_subscriptions = InputSubscriptions(
             self, self.layer, classes, self._on_input, p[_P + "input_reliability"],
             p[_P + "input_depth"], callback_group=group, timer_group=timers, clock=steady)
-        self.create_timer(p[_P + "diagnostics_period"], self._on_diagnostics,
-                          callback_group=timers, clock=steady)
         self.get_logger().info(
             f"inputs: profile {self.inputs.profile} ({self.layer.provenance}); trigger "
             f"{self.inputs.trigger.value}; topics {', '.join(self.layer.topics())}; states on "
@@ -206,34 +213,32 @@ class EstimatorNode(Node):
         return msg
 
     def diagnostic_status(self) -> DiagnosticStatus:
-        """The current DiagnosticStatus (what the timer publishes)."""
-        status = DiagnosticStatus(name=f"{self.get_name()}: sideslip estimator",
-                                  hardware_id=f"vehstab preset {self.preset}")
+        """The current DiagnosticStatus (what the diagnostics timer publishes)."""
+        name = self._diagnostics.status_name(DIAGNOSTIC_TASK)
+        return self._diagnose(DiagnosticStatusWrapper(name, self._diagnostics.hardware_id)
+                              ).to_msg()
+
+    def _diagnose(self, stat: DiagnosticStatusWrapper) -> DiagnosticStatusWrapper:
+        """The diagnostics task ``sideslip estimator`` (every ``estimator.diagnostics_period``)."""
         est, problem = self.slot.last, self._problem
         if problem is not None:
-            status.level = DiagnosticStatus.ERROR if problem.kind is ProblemKind.INVALID \
-                else DiagnosticStatus.STALE
-            status.message = f"{problem.kind.name}: {problem.reason}"
+            stat.summary(ERROR if problem.kind is ProblemKind.INVALID else STALE,
+                         f"{problem.kind.name}: {problem.reason}")
         elif est is None:
-            status.level, status.message = DiagnosticStatus.STALE, "no input received yet"
+            stat.summary(STALE, "no input received yet")
         else:
-            status.level = DiagnosticStatus.WARN if est.status in _WARN else DiagnosticStatus.OK
-            status.message = f"{est.status.value}: {self._last_reason}"
-        values = {"triggers": str(self.sequence),
-                  **{s.value: str(self.counts[s.value]) for s in EstimatorStatus},
-                  **{k.value: str(self.counts[k.value]) for k in ProblemKind},
-                  "sideslip_angle": "nan" if est is None else f"{est.sideslip_angle:.6g}",
-                  "sideslip_angle_stddev": "nan" if est is None
-                  else f"{est.sideslip_angle_stddev:.6g}",
-                  "input_publishers": str(self.input_subscriptions.publisher_count())}
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        return status
-
-    def _on_diagnostics(self) -> None:
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [self.diagnostic_status()]
-        self._diag_pub.publish(msg)
+            stat.summary(WARN if est.status in _WARN else OK,
+                         f"{est.status.value}: {self._last_reason}")
+        stat.add("triggers", self.sequence)
+        for s in EstimatorStatus:
+            stat.add(s.value, self.counts[s.value])
+        for k in ProblemKind:
+            stat.add(k.value, self.counts[k.value])
+        stat.add("sideslip_angle", "nan" if est is None else f"{est.sideslip_angle:.6g}")
+        stat.add("sideslip_angle_stddev",
+                 "nan" if est is None else f"{est.sideslip_angle_stddev:.6g}")
+        stat.add("input_publishers", self.input_subscriptions.publisher_count())
+        return stat
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -8,19 +8,21 @@
 
 * Loads the region file (``monitor.region_file``; default the installed one of the preset, else
   the cache, else it is computed once, saying so, and cached: :mod:`vehstab_ros.region_source`).
-* Topic names are relative (``vehstab/state``, ``vehstab/stability``): ``/vehstab/...`` in the
-  default namespace, ``/car1/vehstab/...`` with ``--ros-args -r __ns:=/car1``, and remappable
-  (``-r vehstab/state:=/x``). :attr:`MonitorNode.state_topic` etc. are the resolved names.
-* Subscribes ``vehstab_msgs/VehicleState`` on ``monitor.state_topic`` (``/vehstab/state``); its
+* Topic names are relative (:mod:`vehstab_ros.topics`: ``vehstab/state``,
+  ``vehstab/stability``), set by namespaces and remapping, not by parameters: ``/vehstab/...``
+  in the default namespace, ``/car1/vehstab/...`` with ``--ros-args -r __ns:=/car1``, and
+  remappable (``-r vehstab/state:=/x``). :attr:`MonitorNode.state_topic` etc. are the resolved
+  names.
+* Subscribes ``vehstab_msgs/VehicleState`` on ``vehstab/state`` (``/vehstab/state``); its
   reliability follows the publishers (``monitor.state_reliability`` = ``auto``, see
   :mod:`vehstab_ros.qos`), so best-effort and reliable publishers both connect.
-* For every state publishes one ``vehstab_msgs/StabilityStatus`` on ``monitor.stability_topic``
+* For every state publishes one ``vehstab_msgs/StabilityStatus`` on ``vehstab/stability``
   (``/vehstab/stability``) with ``source_stamp`` / ``source_sequence`` of that state (and
   ``header.stamp`` = that stamp; STALE: the node's clock, simulated under ``use_sim_time``), from
   :class:`vehstab_core.region.assess.StabilityMonitor` (hysteresis keyed to the states' stamps; INVALID
   for NaN, inf or V_x <= 0 without hysteresis; NOT_APPLICABLE below the table's speed).
-* Friction: the state's ``friction_coefficient``, or, with ``monitor.friction_topic`` set, the
-  latest ``std_msgs/Float64`` estimate there; NaN (or none yet) means unknown, and the assessment
+* Friction: the state's ``friction_coefficient``, or, with ``monitor.use_friction_topic``, the
+  latest ``std_msgs/Float64`` estimate on ``vehstab/friction_estimate``; NaN (or none yet) means unknown, and the assessment
   is then the worst case over ``monitor.mu_interval``.
 * STALE: one StabilityStatus with level STALE when no state arrived for ``monitor.stale_timeout``
   seconds, checked on the steady clock (a simulated clock stops when its publisher does).
@@ -59,6 +61,7 @@ from vehstab_core.region.assess import (AssessOptions, Assessment, Level, Stabil
                                         WarningRule)
 from vehstab_msgs.msg import StabilityStatus, VehicleState
 
+from vehstab_ros import topics
 from vehstab_ros.diagnostics import STALE, DiagnosticStatusWrapper, Updater
 from vehstab_ros.inputs import InputSubscriptions, check_types, declare_inputs
 from vehstab_ros.messages import (StateSample, seconds_to_stamp, state_from_msg,
@@ -75,13 +78,9 @@ _P = "monitor."
 _DEFAULT_OPTIONS = AssessOptions()
 
 MONITOR_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec(_P + "state_topic", "vehstab/state", "VehicleState input topic (relative: in "
-              "the node's namespace, /vehstab/state in the default one; remappable)"),
-    ParamSpec(_P + "stability_topic", "vehstab/stability", "StabilityStatus output topic "
-              "(relative: in the node's namespace; remappable)"),
-    ParamSpec(_P + "diagnostics_topic", "/diagnostics", "DiagnosticArray output topic"),
-    ParamSpec(_P + "friction_topic", "", "std_msgs/Float64 friction estimate (NaN = unknown); "
-              "empty = use the states' friction_coefficient"),
+    ParamSpec(_P + "use_friction_topic", False, "take the friction from the latest "
+              "std_msgs/Float64 on vehstab/friction_estimate (NaN = unknown) instead of the "
+              "states' friction_coefficient"),
     ParamSpec(_P + "region_file", "", "region file; empty = the installed "
               "share/vehstab_ros/regions/<preset>.vsr, else the cache, else computed once"),
     ParamSpec(_P + "cache_directory", "", "where computed region files are cached; empty = "
@@ -194,10 +193,10 @@ class MonitorNode(LifecycleNode):
         # inputs before the region: a wrong type or field path is refused before a long start
         self.inputs = declare_inputs(self, _P, self.model.vehicle.rear_axle_distance)
         self._input_classes = None if self.inputs is None else check_types(self.inputs, _P)
-        self.state_topic = self.resolve_topic_name(p[_P + "state_topic"])
-        self.stability_topic = self.resolve_topic_name(p[_P + "stability_topic"])
+        self.state_topic = self.resolve_topic_name(topics.STATE)
+        self.stability_topic = self.resolve_topic_name(topics.STABILITY)
         """Fully qualified (expanded and remapped) names of the state and status topics."""
-        self._use_friction_topic = bool(p[_P + "friction_topic"])
+        self._use_friction_topic = bool(p[_P + "use_friction_topic"])
         self._friction_estimate = math.nan
         self._status_sequence = 0
         self._last_state: StateSample | None = None
@@ -309,7 +308,7 @@ class MonitorNode(LifecycleNode):
             control_loop_qos(p[_P + "qos.reliability"], p[_P + "qos.depth"]),
             callback_group=group, qos_overriding_options=OVERRIDABLE_QOS)
         self._diagnostics = Updater(self, p[_P + "diagnostics_period"],
-                                    p[_P + "diagnostics_topic"], clock=steady,
+                                    topics.DIAGNOSTICS, clock=steady,
                                     create_publisher=self.create_lifecycle_publisher,
                                     callback_group=timers)
         self._diagnostics.hardware_id = f"vehstab preset {self.preset}"
@@ -319,7 +318,7 @@ class MonitorNode(LifecycleNode):
                                       self._on_stale_check, callback_group=timers, clock=steady)]
         if self._use_friction_topic:
             entities.append(self.create_subscription(
-                Float64, p[_P + "friction_topic"], self._on_friction,
+                Float64, topics.FRICTION_ESTIMATE, self._on_friction,
                 control_loop_qos("best_effort", 1), callback_group=timers))
         self._entities = entities
 
@@ -345,7 +344,7 @@ class MonitorNode(LifecycleNode):
         self.region_choice = None
 
     def _subscribe_inputs(self, p: dict, input_classes, group, timers, steady) -> None:
-        """VehicleState on monitor.state_topic (profile vehstab), else the input layer's topics."""
+        """VehicleState on vehstab/state (profile vehstab), else the input layer's topics."""
         self.layer: InputLayer | None = None
         if self.inputs is None:
             self.state_subscription = AdaptiveSubscription(

@@ -1,7 +1,8 @@
 """Recorder: raw (serialised) subscriptions to a list of topics, written to MCAP files.
 
 ``ros2 run vehstab_ros recorder [--ros-args -p recorder.output_dir:=out -p recorder.topics:="[...]"
-...]``; parameters: :data:`RECORDER_SPECS` (``recorder.*``, with units and ranges) and ``preset``
+...]``; the default topics are relative (``vehstab/state`` ...: ``/vehstab/...`` in the default
+namespace, ``/car1/vehstab/...`` with ``-r __ns:=/car1``) plus ``/diagnostics``.; parameters: :data:`RECORDER_SPECS` (``recorder.*``, with units and ranges) and ``preset``
 (default ``vehicle``: its name and model hash go into the metadata record).
 
 Every configured topic is subscribed with ``raw=True`` once a publisher appears in the ROS graph
@@ -58,18 +59,21 @@ from vehstab_core.logs.ros2msg import default_definition_source
 
 from vehstab_core.model.params import load_preset
 
-from vehstab_ros import paths
+from vehstab_ros import paths, topics
 from vehstab_ros.diagnostics import ERROR, OK, WARN, DiagnosticStatusWrapper, Updater
 from vehstab_ros.log_topics import message_class, offered_profile, rclpy_qos, run_until_signal
 from vehstab_ros.settings import ParamSpec, SettingsError, declare, declare_preset
 
-DEFAULT_TOPICS = ["/vehstab/command", "/vehstab/state", "/vehstab/stability", "/diagnostics"]
+DEFAULT_TOPICS = [topics.COMMAND, topics.STATE, topics.STABILITY, topics.DIAGNOSTICS]
+"""Relative names (the monitor's and the simulator's topics in the node's namespace) and
+/diagnostics: ``/vehstab/...`` in the default namespace, as before."""
 STATUS_TASK = "recording"
 """The recorder's diagnostics task: the status ``<node name>: recording``."""
 
 _R = "recorder."
 RECORDER_SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec(_R + "topics", DEFAULT_TOPICS, "absolute names of the topics to record"),
+    ParamSpec(_R + "topics", DEFAULT_TOPICS, "names of the topics to record; relative ones are "
+              "in the node's namespace, and remapping applies (as for the nodes' own topics)"),
     ParamSpec(_R + "output_dir", "out", "directory of the MCAP files (created if missing; "
               "relative to the working directory)"),
     ParamSpec(_R + "file_prefix", "vehstab", "file names are <prefix>_<UTC start>_<NNNN>.mcap"),
@@ -136,11 +140,7 @@ class Recorder(Node):
         if not p["region_hash"]:
             p["region_hash"] = load_preset(paths.preset_file(preset)).hash
         self._preset = preset
-        topics = list(p["topics"])
-        bad = [t for t in topics if not t.startswith("/")]
-        if bad or not topics:
-            raise SettingsError(f"parameter {_R}topics: must be a non-empty list of absolute "
-                                f"topic names, got {topics}")
+        names = self._resolve_topics(list(p["topics"]))
         self._options = WriterOptions(
             compression=p["compression"], chunk_size=int(p["chunk_size_bytes"]),
             flush_interval_s=float(p["flush_interval_s"]), fsync=bool(p["fsync"]),
@@ -155,7 +155,7 @@ class Recorder(Node):
         self._output_dir = Path(p["output_dir"])
         self._info = RecordingInfo(preset=preset, region_hash=p["region_hash"])
         self._definitions = default_definition_source()
-        self._topics = {t: _Topic(t) for t in dict.fromkeys(topics)}
+        self._topics = {t: _Topic(t) for t in dict.fromkeys(names)}
         self._writer: McapLogWriter | None = None
         self._error = ""
         self._reported: set[str] = set()
@@ -176,6 +176,19 @@ class Recorder(Node):
     def worst_case_loss_s(self) -> float:
         """Longest span of messages a ``kill -9`` can lose [s]."""
         return self._options.flush_interval_s + self._flush_check_period_s
+
+    def _resolve_topics(self, names: list[str]) -> list[str]:
+        """Fully qualified names of ``recorder.topics`` (namespace and remapping applied)."""
+        if not names:
+            raise SettingsError(f"parameter {_R}topics: must be a non-empty list of topic names")
+        out = []
+        for name in names:
+            try:
+                out.append(self.resolve_topic_name(name))
+            except RuntimeError as exc:  # rclpy's RCLError: "failed to resolve name: ..."
+                raise SettingsError(f"parameter {_R}topics: {name!r} is not a valid topic "
+                                    f"name ({exc})") from None
+        return out
 
     @property
     def topics(self) -> list[str]:

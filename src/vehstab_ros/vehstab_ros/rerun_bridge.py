@@ -7,7 +7,11 @@ Subscribes ``VehicleState``, ``VehicleCommand`` and ``StabilityStatus`` (best ef
 receives reliable publishers) and hands plain numbers to
 :class:`vehstab_core.viz.rerun_live.LiveRerunView`: the same entities, styles and blueprint as the
 converter of recorded logs, decimated to ``rerun.max_rate_hz`` rows per second. Time lines are
-those of the converter (``time``: seconds since the first message; ``log_time``: receive time).
+those of the converter: ``time`` from the messages' stamps (states and commands their
+``header.stamp``, statuses their ``source_stamp``, the stamp of the state judged), seconds since
+the first one, so that a loaded machine's late deliveries do not bend the curves; ``log_time``:
+receive time. Topics are relative (``vehstab/state`` ...: ``/vehstab/...`` in the default
+namespace; ``-r __ns:=/car1`` or remapping moves them).
 With ``rerun.region_file`` (the monitor's region; empty = none) the boundary curves, equilibria
 and basin edge are drawn as well. Sinks: a running viewer at ``rerun.connect`` (start one with
 ``rerun``; its default address is ``rerun+http://127.0.0.1:9876/proxy``), a viewer started by the
@@ -17,16 +21,17 @@ this node with ``--rerun [URL]``.
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from vehstab_core.errors import VehstabError
 from vehstab_core.viz.rerun_live import LiveOptions, LiveRerunView, LiveSummary
 from vehstab_msgs.msg import StabilityStatus, VehicleCommand, VehicleState
 
+from vehstab_ros import topics
 from vehstab_ros.log_topics import run_until_signal
 from vehstab_ros.settings import ParamSpec, SettingsError, declare, declare_preset
 
@@ -39,15 +44,13 @@ BRIDGE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(_P + "region_file", "", "region file whose overlays are drawn; empty: none"),
     ParamSpec(_P + "max_rate_hz", 50.0, "highest row rate per source; 0 = every message",
               (0.0, 10000.0), unit="1/s"),
-    ParamSpec(_P + "state_topic", "/vehstab/state", "VehicleState topic"),
-    ParamSpec(_P + "command_topic", "/vehstab/command", "VehicleCommand topic"),
-    ParamSpec(_P + "stability_topic", "/vehstab/stability", "StabilityStatus topic"),
 )
 """The bridge's parameters (``rerun.*``)."""
 
 
-def _stamp_ns() -> int:
-    return time.time_ns()
+def _stamp_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> ns: where a message goes on the views' ``time`` line."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class RerunBridge(Node):
@@ -72,22 +75,24 @@ class RerunBridge(Node):
                                   options=LiveOptions(max_rate_hz=p[_P + "max_rate_hz"]))
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(VehicleState, p[_P + "state_topic"], self._on_state, qos)
-        self.create_subscription(VehicleCommand, p[_P + "command_topic"], self._on_command, qos)
-        self.create_subscription(StabilityStatus, p[_P + "stability_topic"], self._on_status, qos)
+        self.create_subscription(VehicleState, topics.STATE, self._on_state, qos)
+        self.create_subscription(VehicleCommand, topics.COMMAND, self._on_command, qos)
+        self.create_subscription(StabilityStatus, topics.STABILITY, self._on_status, qos)
         where = ", ".join(s for s in (p[_P + "connect"], "spawned viewer" if p[_P + "spawn"]
                                       else "", p[_P + "save"]) if s)
         self.get_logger().info(f"streaming the rerun views to {where}")
 
     def _on_state(self, m: VehicleState) -> None:
-        self.view.state(_stamp_ns(), m.sideslip_angle, m.yaw_rate, m.steering_angle,
+        self.view.state(_stamp_ns(m.header.stamp), m.sideslip_angle, m.yaw_rate, m.steering_angle,
                         m.longitudinal_speed, m.friction_coefficient)
 
     def _on_command(self, m: VehicleCommand) -> None:
-        self.view.command(_stamp_ns(), m.steering_angle, m.longitudinal_speed)
+        self.view.command(_stamp_ns(m.header.stamp), m.steering_angle, m.longitudinal_speed)
 
     def _on_status(self, m: StabilityStatus) -> None:
-        self.view.status(_stamp_ns(), m.level, m.steering_margin, m.speed_margin,
+        # source_stamp: the judged state's stamp (= header.stamp of a judged status; for a STALE
+        # one the last state's, where header.stamp is the monitor's clock)
+        self.view.status(_stamp_ns(m.source_stamp), m.level, m.steering_margin, m.speed_margin,
                          m.basin_distance, m.reason)
 
     def close(self) -> LiveSummary:

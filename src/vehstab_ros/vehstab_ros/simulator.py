@@ -2,14 +2,17 @@
 
 ``ros2 run vehstab_ros simulator [--ros-args --params-file <share>/config/vehicle.yaml ...]``
 
-Publishes ``vehstab_msgs/VehicleState`` on ``simulator.state_topic`` (``/vehstab/state``) at
+Topics are relative (:mod:`vehstab_ros.topics`): ``/vehstab/...`` in the default namespace,
+moved by ``--ros-args -r __ns:=/car1`` or remapped (``-r vehstab/state:=/x``).
+
+Publishes ``vehstab_msgs/VehicleState`` on ``vehstab/state`` (``/vehstab/state``) at
 ``simulator.rate`` (100 Hz; works at 1 kHz) with ``sequence`` 0, 1, 2, ... and
 ``header.stamp`` = simulated time (0 at the start), and ``rosgraph_msgs/Clock`` on ``/clock``.
 The inputs come from a built-in manoeuvre (``simulator.manoeuvre.*``) until a
-``vehstab_msgs/VehicleCommand`` arrives on ``simulator.command_topic`` (``/vehstab/command``):
+``vehstab_msgs/VehicleCommand`` arrives on ``vehstab/command`` (``/vehstab/command``):
 from then on the commanded steering angle is held and the speed follows the commanded one at
 most at ``simulator.max_acceleration``. The road friction can be changed at run time with the
-parameter ``simulator.mu`` or a ``std_msgs/Float64`` on ``simulator.friction_topic`` (NaN on the
+parameter ``simulator.mu`` or a ``std_msgs/Float64`` on ``vehstab/road_friction`` (NaN on the
 topic hands control back to the parameter and the manoeuvre).
 
 Time: with ``simulator.real_time_factor`` f > 0 the simulated clock runs f times as fast as the
@@ -21,10 +24,11 @@ The numerics are vehstab_core's (:mod:`vehstab_core.sim.simulation`, :mod:`vehst
 this node declares parameters, converts messages and keeps time.
 
 ``simulator.outputs`` = ``car`` (or ``both``) publishes what a car publishes instead of (or
-besides) VehicleState: ``nav_msgs/Odometry`` on ``simulator.car.odometry_topic`` (twist in
+besides) VehicleState: ``nav_msgs/Odometry`` on ``odom`` (twist in
 ``simulator.car.child_frame_id``, at the rear axle unless ``simulator.car.at_rear_axle`` is
 false), ``sensor_msgs/Imu`` (yaw rate, lateral acceleration) and the road wheel angle as
-``std_msgs/Float64``, with the noise and bias of ``simulator.car.noise.*``
+``std_msgs/Float64`` (``imu``, ``steering_angle``), with the noise and bias of
+``simulator.car.noise.*``
 (:mod:`vehstab_core.sim.car_sensors`, :mod:`vehstab_ros.car_topics`). The defaults are the
 topics of the monitor's ``odometry+imu`` input profile (docs/integration.md).
 """
@@ -50,6 +54,7 @@ from vehstab_core.sim.simulation import (CommandInputs, SimulationOptions, SpinP
                                      speed_tracking_acceleration, SPIN_OUT_SIDESLIP_ANGLE)
 from vehstab_msgs.msg import VehicleCommand, VehicleState
 
+from vehstab_ros import topics
 from vehstab_ros.car_topics import CarFrames, CarPublishers
 from vehstab_ros.messages import command_from_msg, seconds_to_stamp, state_to_msg
 from vehstab_ros.qos import OVERRIDABLE_QOS, RELIABILITIES, control_loop_qos
@@ -87,11 +92,6 @@ SIMULATOR_SPECS: tuple[ParamSpec, ...] = (
               "starts (so that no early state is missed)", (0, 100)),
     ParamSpec(_S + "wait_timeout", 10.0, "longest wait for those subscribers (steady clock); "
               "then start anyway", (0.0, 3600.0), unit="s"),
-    ParamSpec(_S + "state_topic", "/vehstab/state", "VehicleState output topic"),
-    ParamSpec(_S + "command_topic", "/vehstab/command", "VehicleCommand input topic (overrides "
-              "the manoeuvre once a command arrives)"),
-    ParamSpec(_S + "friction_topic", "/vehstab/road_friction", "std_msgs/Float64 input: road "
-              "friction override (NaN clears it); empty = no subscription"),
     ParamSpec(_S + "publish_clock", True, "publish rosgraph_msgs/Clock on /clock"),
     ParamSpec(_S + "frame_id", "base_link", "header.frame_id of the states"),
     ParamSpec(_S + "qos.reliability", "reliable", "reliability of the state publisher",
@@ -130,10 +130,6 @@ SIMULATOR_SPECS: tuple[ParamSpec, ...] = (
               "(the published friction stays nominal)", (0.1, 10.0)),
     ParamSpec(_S + "outputs", "vehicle_state", "what to publish: vehicle_state (VehicleState), "
               "car (Odometry + Imu + steering, what a car publishes) or both", choices=OUTPUTS),
-    ParamSpec(_C + "odometry_topic", "/odom", "nav_msgs/Odometry output topic (outputs car/both)"),
-    ParamSpec(_C + "imu_topic", "/imu", "sensor_msgs/Imu output topic (yaw rate, a_y)"),
-    ParamSpec(_C + "steering_topic", "/steering_angle", "std_msgs/Float64 road wheel angle "
-              "output topic"),
     ParamSpec(_C + "odom_frame_id", "odom", "header.frame_id of the odometry"),
     ParamSpec(_C + "child_frame_id", "base_link", "child_frame_id of the odometry (the twist's "
               "frame) and frame of the IMU"),
@@ -236,15 +232,14 @@ class SimulatorNode(Node):
         inputs = MutuallyExclusiveCallbackGroup()  # commands and friction (single assignments)
         self._create_outputs(p, group, CarSensors(true_vehicle.apply(self.model), car_options,
                                                   true_vehicle.mu_factor))
-        self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10) \
+        self._clock_pub = self.create_publisher(ClockMsg, topics.CLOCK, 10) \
             if p[_S + "publish_clock"] else None
         # Commands and friction: best-effort subscriptions connect to publishers of either
         # reliability (only the latest value matters).
-        self.create_subscription(VehicleCommand, p[_S + "command_topic"], self._on_command,
+        self.create_subscription(VehicleCommand, topics.COMMAND, self._on_command,
                                  control_loop_qos("best_effort", 1), callback_group=inputs)
-        if p[_S + "friction_topic"]:
-            self.create_subscription(Float64, p[_S + "friction_topic"], self._on_friction,
-                                     control_loop_qos("best_effort", 1), callback_group=inputs)
+        self.create_subscription(Float64, topics.ROAD_FRICTION, self._on_friction,
+                                 control_loop_qos("best_effort", 1), callback_group=inputs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = 0.0 if self._rtf == 0 else max(self.step / self._rtf, 0.001)
@@ -253,7 +248,8 @@ class SimulatorNode(Node):
             f"preset {self.preset}: {self.manoeuvre.kind} {self.manoeuvre.to_dict()}, "
             f"{p[_S + 'rate']:g} Hz, real-time factor "
             f"{'free-run' if self._rtf == 0 else format(self._rtf, 'g')}, "
-            f"states on {p[_S + 'state_topic']} ({p[_S + 'qos.reliability']}, depth "
+            f"states on {self.resolve_topic_name(topics.STATE)} "
+            f"({p[_S + 'qos.reliability']}, depth "
             f"{p[_S + 'qos.depth']})" + ("" if true_vehicle.is_nominal else
                                          f", true vehicle {true_vehicle}"))
 
@@ -261,13 +257,13 @@ class SimulatorNode(Node):
         """The VehicleState publisher and/or the car topics (``simulator.outputs``)."""
         qos = control_loop_qos(p[_S + "qos.reliability"], p[_S + "qos.depth"])
         self._state_pub = None if p[_S + "outputs"] == "car" else self.create_publisher(
-            VehicleState, p[_S + "state_topic"], qos, callback_group=group,
+            VehicleState, topics.STATE, qos, callback_group=group,
             qos_overriding_options=OVERRIDABLE_QOS)
         self._car_sensors = car_sensors
         self._car: CarPublishers | None = None
         if p[_S + "outputs"] != "vehicle_state":
             self._car = CarPublishers(
-                self, (p[_C + "odometry_topic"], p[_C + "imu_topic"], p[_C + "steering_topic"]),
+                self, (topics.ODOMETRY, topics.IMU, topics.STEERING),
                 CarFrames(p[_C + "odom_frame_id"], p[_C + "child_frame_id"]), qos, group)
 
     # -- inputs ------------------------------------------------------------------------------

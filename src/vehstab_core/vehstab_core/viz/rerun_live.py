@@ -2,7 +2,9 @@
 
 :class:`LiveRerunView` logs the same entity paths, with the same styles and the same blueprint, as
 the converter of recorded logs, but row by row as samples arrive: states, commands and statuses
-(plain numbers: the ROS bridge node converts the messages at the edge). Sinks, any combination:
+(plain numbers: the ROS bridge node converts the messages at the edge). Each sample's ``t_ns``
+is its message's stamp (the ``time`` line, as the converter's); ``log_time`` is when it was
+handed over. Sinks, any combination:
 
 * ``connect=URL`` -- a running viewer (``rerun`` started by the user; the default URL
   ``rerun+http://127.0.0.1:9876/proxy`` is the viewer's own gRPC server);
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -262,10 +265,11 @@ class LiveRerunView:
         return True
 
     def _time(self, t: int) -> None:
+        """``time``: the sample's own stamp (since the first); ``log_time``: now (its receipt)."""
         if self._t0 is None:
             self._t0 = t
         self._rec.set_time("time", duration=(t - self._t0) / 1e9)
-        self._rec.set_time("log_time", timestamp=np.datetime64(t, "ns"))
+        self._rec.set_time("log_time", timestamp=np.datetime64(time.time_ns(), "ns"))
 
     def _log(self, path: str, data: Any, *extra: Any) -> None:
         self._rec.log(path, data, *extra)

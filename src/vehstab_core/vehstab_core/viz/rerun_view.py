@@ -1,6 +1,7 @@
 """Convert a vehstab MCAP log into a rerun recording with a blueprint made for lateral stability.
 
-Entities (time lines ``time``: seconds since the first message; ``log_time``: receive time)
+Entities (time lines ``time``: the messages' stamps, seconds since the first; ``log_time``:
+receive time)
 ----------------------------------------------------------------------------------------------
 From ``VehicleState`` (SI units, as in the message):
 
@@ -276,17 +277,27 @@ def _pick_topic(
     return found[0]
 
 
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def _columns(
-    reader: McapLogReader, topic: str | None, fields: Mapping[str, Callable[[Any], Any]]
+    reader: McapLogReader, topic: str | None, fields: Mapping[str, Callable[[Any], Any]],
+    stamp: Callable[[Any], Any] = lambda m: m.header.stamp,
 ) -> dict[str, NDArray[Any]]:
-    """Decode ``topic`` into one array per field (plus ``t_ns``, the log times)."""
+    """Decode ``topic`` into one array per field, plus ``t_ns``: rows of (the message's stamp,
+    its log time) [ns], the ``time`` and ``log_time`` lines.
+
+    The ``time`` line is the stamp, not the receive time: on a loaded machine messages arrive in
+    bursts, and receive times drew the demo's straight steering ramp as stairs.
+    """
     values: dict[str, list[Any]] = {"t_ns": [], **{k: [] for k in fields}}
     if topic is not None:
         getters = list(fields.items())
         t_list = values["t_ns"]
         for item in reader.decoded_messages([topic]):
-            t_list.append(item.log_time_ns)
             m = item.message
+            t_list.append((_stamp_ns(stamp(m)), item.log_time_ns))
             for key, get in getters:
                 values[key].append(get(m))
     out: dict[str, NDArray[Any]] = {}
@@ -294,6 +305,7 @@ def _columns(
         dtype: Any = np.int64 if key in ("t_ns", "level") else (
             object if key == "reason" else np.float64)
         out[key] = np.asarray(seq, dtype=dtype)
+    out["t_ns"] = out["t_ns"].reshape(-1, 2)
     return out
 
 
@@ -307,10 +319,11 @@ class _Logger:
         self.rows: dict[str, int] = {}
 
     def indexes(self, t_ns: NDArray[np.int64]) -> list[Any]:
+        """``t_ns``: rows of (stamp, log time) [ns] (see :func:`_columns`)."""
         rr = self.rr
         return [
-            rr.TimeColumn("time", duration=(t_ns - self.t0_ns) / 1e9),
-            rr.TimeColumn("log_time", timestamp=t_ns.astype("datetime64[ns]")),
+            rr.TimeColumn("time", duration=(t_ns[:, 0] - self.t0_ns) / 1e9),
+            rr.TimeColumn("log_time", timestamp=t_ns[:, 1].astype("datetime64[ns]")),
         ]
 
     def columns(self, path: str, t_ns: NDArray[np.int64], columns: Any) -> None:
@@ -326,9 +339,10 @@ class _Logger:
         self.rec.log(path, self.rr.SeriesLines(names=name, colors=[color]), static=True)
         self.columns(path, t_ns[keep], self.rr.Scalars.columns(scalars=values[keep]))
 
-    def row(self, path: str, t_ns: int, archetype: Any) -> None:
-        self.rec.set_time("time", duration=(t_ns - self.t0_ns) / 1e9)
-        self.rec.set_time("log_time", timestamp=np.datetime64(int(t_ns), "ns"))
+    def row(self, path: str, t_ns: NDArray[np.int64], archetype: Any) -> None:
+        """One row at ``t_ns`` = (stamp, log time) [ns]."""
+        self.rec.set_time("time", duration=(int(t_ns[0]) - self.t0_ns) / 1e9)
+        self.rec.set_time("log_time", timestamp=np.datetime64(int(t_ns[1]), "ns"))
         self.rec.log(path, archetype)
         self.rows[path] = self.rows.get(path, 0) + 1
 
@@ -455,7 +469,7 @@ def _log_overlays(log: _Logger, s: dict[str, NDArray[Any]], overlay: RegionOverl
     next_t: int | None = None
     t_all, delta, v, mu = s["t_ns"], s["delta"], s["v"], s["mu"]
     for i in range(len(t_all)):
-        t = int(t_all[i])
+        t = int(t_all[i, 0])
         if next_t is not None and t < next_t:
             continue
         d, speed, m = float(delta[i]), float(v[i]), float(mu[i])
@@ -466,8 +480,8 @@ def _log_overlays(log: _Logger, s: dict[str, NDArray[Any]], overlay: RegionOverl
         if key not in cache:
             cache[key] = _overlay_archetypes(rr, overlay, d, speed, m)
         points, strips = cache[key]
-        log.row("/phase_plane/equilibria", t, points)
-        log.row("/phase_plane/basin_edge", t, strips)
+        log.row("/phase_plane/equilibria", t_all[i], points)
+        log.row("/phase_plane/basin_edge", t_all[i], strips)
 
 
 def _open_sinks(rr: Any, rec: Any, save: Path | None, spawn: bool, blueprint: Any) -> None:
@@ -526,9 +540,11 @@ def _read_log(log_path: str | os.PathLike[str], opts: ConversionOptions) -> _Log
             "level": lambda m: m.level, "steering_margin": lambda m: m.steering_margin,
             "speed_margin": lambda m: m.speed_margin, "basin_distance": lambda m: m.basin_distance,
             "reason": lambda m: m.reason,
-        })
+        }, stamp=lambda m: m.source_stamp)  # the judged state's (header.stamp of a STALE
+        # status is the monitor's clock, not the states' time line)
         t0 = reader.summary.start_time_ns
-    starts = [int(a["t_ns"][0]) for a in (states, commands, statuses) if len(a["t_ns"])]
+    starts = [int(a["t_ns"][:, 0].min()) for a in (states, commands, statuses)
+              if len(a["t_ns"])]
     t0 = min(starts) if starts else t0
     return _LogColumns(state_topic, command_topic, status_topic, states, commands, statuses, t0)
 
