@@ -19,6 +19,11 @@ Figures (issue 5, "Numbers"):
   trigger); latency from the IMU's publication to the status with its stamp. Run between the
   VehicleState runs, in the same process, so that the two are on the same machine state.
   ``--latency-only`` runs the latency runs alone.
+* ``input_cost_us`` next to ``monitor_cost_us``: the monitor's per-message cost in process, on
+  the same samples, through the input layer (per trigger: the Odometry and the Imu callbacks)
+  and through VehicleState (its state callback), with ``input_to_state_cost_ratio`` and a
+  cProfile breakdown of each (``input_profile``, ``monitor_profile``): what the Python side of
+  each path costs, apart from DDS and the executor. ``--cost-only`` runs these alone (seconds).
 * ``dropped``: states published without a status received (all rates), by sequence number.
 * ``monitor_cost_us``: the monitor node's per-message cost in process (its state callback:
   message to dataclass, StabilityMonitor.update, status message, publish), median over the same
@@ -55,6 +60,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from rclpy.parameter import Parameter
 from ament_index_python.packages import get_package_prefix
 from rclpy.node import Node
 
@@ -298,6 +304,10 @@ class NaiveMonitorNode(Node):
         self.costs_us.append(1e6 * (time.perf_counter() - t))
 
 
+class _Done(Exception):
+    """--cost-only: the figures are in."""
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--messages", type=int, default=10_000, help="states per rate (>= 10,000)")
@@ -307,6 +317,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "bench/results/nodes.json")
     ap.add_argument("--latency-only", action="store_true",
                     help="only the latency runs (VehicleState and the car topics side by side)")
+    ap.add_argument("--cost-only", action="store_true",
+                    help="only the in-process per-message costs of the VehicleState and the "
+                         "input-layer paths, side by side (seconds)")
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ["ROS_DOMAIN_ID"] = os.environ.get("VEHSTAB_BENCH_DOMAIN",
@@ -330,6 +343,9 @@ def main(argv=None) -> int:
     executor.add_node(node)
     freeze_startup_objects()  # as every vehstab process does after start-up (runner.py)
     try:
+        if args.cost_only:
+            path_cost_figures(context, params, states, results)
+            raise _Done
         # ---- latency at 100 Hz and 1 kHz, each against a fresh monitor process
         # and the input layer on the car topics at 1 kHz, side by side in the same run
         runs = {}
@@ -354,12 +370,14 @@ def main(argv=None) -> int:
 
         if not args.latency_only:
             cost_figures(context, node, executor, params, states, args, results)
+    except _Done:
+        pass
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
 
-    if not args.latency_only:
+    if not (args.latency_only or args.cost_only):
         rtf_figures(params, args, results)
     results["load_average_after"] = list(os.getloadavg())
     results["bench_seconds"] = time.monotonic() - started
@@ -370,22 +388,95 @@ def main(argv=None) -> int:
     return 0
 
 
+def _time_each(calls: list[Callable[[], None]]) -> list[float]:
+    """The cost of each call [us] (perf_counter around it)."""
+    costs = []
+    for call in calls:
+        t = time.perf_counter()
+        call()
+        costs.append(1e6 * (time.perf_counter() - t))
+    return costs
+
+
+def _profile_top(calls: list[Callable[[], None]], n: int = 12) -> list[str]:
+    """cProfile of ``calls``: the ``n`` functions with the most own time, as text lines."""
+    import cProfile
+    import io
+    import pstats
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for call in calls:
+        call()
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(n)
+    return [line.rstrip() for line in out.getvalue().splitlines()
+            if line.strip() and ("{" in line or "/" in line) and "ncalls" not in line][:n]
+
+
+def path_cost_figures(context, params, states: list, results: dict) -> None:
+    """The monitor's per-message cost in process, side by side on the same samples: the
+    VehicleState path (``monitor_cost_us``: its state callback) and the input layer's path
+    (``input_cost_us``: per trigger, the Odometry and the Imu callbacks, the steering and the
+    friction every tenth sample, as in the latency run), each with a cProfile breakdown."""
+    ns = f"/bench{secrets.token_hex(3)}"
+    mon = MonitorNode(context=context, node_name="bench_monitor", namespace=ns)
+    msgs = [state_to_msg(s, k, "base_link", True) for k, s in enumerate(states)]
+    state_calls = [lambda m=m: mon._on_state(m) for m in msgs]
+    costs = _time_each(state_calls)
+    results["monitor_cost_us"] = statistics.median(costs)
+    results["monitor_cost_us_p99"] = percentile(costs, 99)
+    results["monitor_cost_us_mean"] = statistics.fmean(costs)
+    results["monitor_profile"] = _profile_top(state_calls[:2000])
+    results["monitor_counts"] = dict(mon.counts)
+    mon.destroy_node()
+    rear = load_preset(REPO / "config/vehicle.yaml").model.vehicle.rear_axle_distance
+    car = MonitorNode(context=context, node_name="bench_input_monitor", namespace=ns,
+                      parameter_overrides=[
+                          Parameter("monitor.inputs.profile", value="odometry+imu"),
+                          Parameter("monitor.inputs.cg_offset_x", value=float(rear)),
+                          Parameter("monitor.inputs.friction.topic", value=f"{ns}/friction"),
+                          Parameter("monitor.inputs.friction.type", value="std_msgs/msg/Float64"),
+                          Parameter("monitor.inputs.friction.field", value="data")])
+    subs = car.state_subscription
+    on = {topic: subs._callback(topic) for topic in car.layer.topics()}
+    sensors, frames = CarSensors(params), CarFrames()
+    calls, triggers = [], []
+    for k, s in enumerate(states):
+        c = replace(sensors.truth(s), time=_T0 + k / 1000.0)
+        odom, imu = odometry_msg(c, frames), imu_msg(c, frames)
+        if k % 10 == 0:  # outside the timed trigger, as they arrive apart from it
+            calls.append(lambda c=c, s=s: (on["/steering_angle"](Float64(data=c.steering_angle)),
+                                          on[f"{ns}/friction"](Float64(data=s.mu))))
+        triggers.append(lambda o=odom, i=imu: (on["/odom"](o), on["/imu"](i)))
+    for k, trigger in enumerate(triggers):  # the steering/friction before their trigger
+        if k % 10 == 0:
+            calls[k // 10]()
+        trigger()  # warm: the first ones find no steering yet (STALE)
+        if k >= 50:
+            break
+    costs = []
+    for k, trigger in enumerate(triggers):
+        if k % 10 == 0:
+            calls[k // 10]()
+        t = time.perf_counter()
+        trigger()
+        costs.append(1e6 * (time.perf_counter() - t))
+    results["input_cost_us"] = statistics.median(costs)
+    results["input_cost_us_p99"] = percentile(costs, 99)
+    results["input_cost_us_mean"] = statistics.fmean(costs)
+    results["input_to_state_cost_ratio"] = results["input_cost_us"] / results["monitor_cost_us"]
+    results["input_profile"] = _profile_top(triggers[:2000])
+    results["input_counts"] = dict(car.counts)  # statuses, invalid and stale among them
+    car.destroy_node()
+
+
 def cost_figures(context, node: Node, executor, params, states: list, args, results: dict
                  ) -> None:
     """monitor_cost_us (our monitor node's callback, in process) and naive_cost_us (over
     DDS), into ``results``."""
-    mon = MonitorNode(context=context, node_name="bench_monitor",
-                      namespace=f"/bench{secrets.token_hex(3)}")
-    msgs = [state_to_msg(s, k, "base_link", True) for k, s in enumerate(states)]
-    costs = []
-    for msg in msgs:
-        t = time.perf_counter()
-        mon._on_state(msg)
-        costs.append(1e6 * (time.perf_counter() - t))
-    mon.destroy_node()
-    results["monitor_cost_us"] = statistics.median(costs)
-    results["monitor_cost_us_p99"] = percentile(costs, 99)
-    results["monitor_cost_us_mean"] = statistics.fmean(costs)
+    path_cost_figures(context, params, states, results)
     
     # ---- the naive monitor: calibrate, then over DDS at half its throughput
     sample = states[:: max(1, len(states) // args.naive_messages)][:args.naive_messages]

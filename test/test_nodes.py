@@ -314,8 +314,10 @@ def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, r
     region = load_region(region_path, load_preset(REPO / "config/vehicle.yaml").hash)
     for msg, expected in feed:
         # re-publish until its status arrives (best effort may drop the very first ones)
+        # (a STALE status before the first state, on a loaded machine, judges no state)
         def got() -> bool:
-            if any(s.source_sequence == msg.sequence for s in statuses):
+            if any(s.source_sequence == msg.sequence and s.level != Level.STALE
+                   for s in statuses):
                 return True
             pub.publish(msg)
             return False
@@ -323,7 +325,8 @@ def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, r
         assert probe.until(got, 10.0), f"no status for state {msg.sequence}\n{monitor.output}"
     by_source = {}
     for s in statuses:
-        by_source.setdefault(s.source_sequence, s)
+        if s.level != Level.STALE:
+            by_source.setdefault(s.source_sequence, s)
     for msg, expected in feed:
         status = by_source[msg.sequence]
         if expected is None:
@@ -540,7 +543,7 @@ def test_simulator_command_overrides_and_friction_at_run_time(probe, processes, 
     assert probe.until(friction(0.8), 10.0)
     assert probe.until(friction(float("nan")), 10.0)  # NaN hands back to the manoeuvre's 0.3
     # the parameter simulator.mu, set at run time through the parameter service
-    client = AsyncParameterClient(probe.node, "simulator")
+    client = AsyncParameterClient(probe.node, f"{topics['ns']}/simulator")  # in its namespace
     assert client.wait_for_services(10.0)
     future = client.set_parameters([Parameter("simulator.mu", value=0.6)])
     assert probe.until(future.done, 10.0) and future.result().results[0].successful

@@ -244,6 +244,12 @@ def test_status_carries_the_assessment_and_its_source():
     assert math.isnan(msg.lateral_acceleration_margin)  # not in the core's Assessment yet
     assert (msg.limit_kind, msg.saturating_axle) == (StabilityStatus.LIMIT_NONE,
                                                      StabilityStatus.AXLE_NONE)
+    # a refilled message (the monitor's one instance) equals a fresh one, whatever it held
+    stale = Assessment(Level.STALE, "no state")
+    from rclpy.serialization import serialize_message  # bytes: NaN != NaN in ==
+
+    assert serialize_message(status_to_msg(stale, 7, None, seconds_to_stamp(2.0), out=msg)) == \
+        serialize_message(status_to_msg(stale, 7, None, seconds_to_stamp(2.0)))
     assert LEVEL_NAMES[StabilityStatus.NOT_APPLICABLE] == "NOT_APPLICABLE"
     assert {int(k) for k in DIAGNOSTIC_LEVELS} == {int(lv) for lv in Level}
 

@@ -92,19 +92,25 @@ def command_from_msg(msg: VehicleCommand) -> Command:
     return Command(stamp_to_seconds(msg.header.stamp), msg.steering_angle, msg.longitudinal_speed)
 
 
-def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now: Time
-                  ) -> StabilityStatus:
+def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now: Time,
+                  out: StabilityStatus | None = None) -> StabilityStatus:
     """An :class:`~vehstab_core.region.assess.Assessment` -> StabilityStatus.
 
     ``source`` is the assessed state (None for a STALE status before any state: source fields
-    stay zero).
+    stay zero). ``out``: a message to fill instead of a new one (every field is set), for a
+    publisher that sends one status per input at up to 1 kHz: constructing the generated class
+    was a third of the conversion's cost (bench/nodes.py ``input_profile``); ``publish``
+    serialises it at once, so the one instance can be refilled for the next status.
     """
-    msg = StabilityStatus()
+    msg = StabilityStatus() if out is None else out
     msg.header.stamp = now
     msg.sequence = sequence
     if source is not None:
         msg.source_stamp = seconds_to_stamp(max(source.stamp, 0.0))
         msg.source_sequence = source.sequence
+    else:
+        msg.source_stamp = Time()
+        msg.source_sequence = 0
     msg.level = int(a.level)
     msg.reason = a.reason
     msg.boundary_type_left = int(a.boundary_type_left)

@@ -204,6 +204,8 @@ class MonitorNode(LifecycleNode):
         self.counts = {"states": 0, "statuses": 0, "invalid": 0, "stale": 0, "lost": 0}
         """Counters (also in /diagnostics): lost = gaps in the states' sequence numbers."""
         self._cost_us: deque[float] = deque(maxlen=1000)
+        self._status_msg = StabilityStatus()
+        """Refilled for every status (status_to_msg ``out``): no message built per input."""
         self._lock = threading.Lock()
         self._active = False
         self._entities: list = []
@@ -421,7 +423,8 @@ class MonitorNode(LifecycleNode):
         problem) the node's clock, which is the simulated one under ``use_sim_time``."""
         stamp = seconds_to_stamp(max(source.stamp, 0.0)) if judged \
             else self.get_clock().now().to_msg()
-        self._status_pub.publish(status_to_msg(a, self._status_sequence, source, stamp))
+        self._status_pub.publish(status_to_msg(a, self._status_sequence, source, stamp,
+                                               self._status_msg))
         self._status_sequence += 1
         self.counts["statuses"] += 1
         self._last = a
