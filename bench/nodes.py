@@ -411,7 +411,9 @@ def _profile_top(calls: list[Callable[[], None]], n: int = 12) -> list[str]:
     prof.disable()
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(n)
-    return [line.rstrip() for line in out.getvalue().splitlines()
+    site = str(Path(np.__file__).parents[1]) + "/"  # site-packages
+    return [line.rstrip().replace(str(REPO) + "/", "").replace(site, "")
+            for line in out.getvalue().splitlines()
             if line.strip() and ("{" in line or "/" in line) and "ncalls" not in line][:n]
 
 

@@ -164,7 +164,8 @@ def test_monitor_takes_the_predictive_rule():
 @pytest.mark.parametrize("namespace, prefix", [("", ""), ("/car1", "/car1")])
 def test_every_node_s_topics_follow_its_namespace(namespace, prefix):
     """No topic parameters: the default namespace keeps /vehstab/..., another one moves every
-    topic of the simulator, the estimator and the recorder (the monitor: test_nodes.py)."""
+    topic of the simulator, the estimator and the recorder (the monitor: test_nodes.py); and
+    use_sim_time switches their ROS clocks to /clock."""
     from vehstab_ros.estimator import EstimatorNode
     from vehstab_ros.recorder import Recorder
     from vehstab_ros.simulator import SimulatorNode
@@ -173,11 +174,14 @@ def test_every_node_s_topics_follow_its_namespace(namespace, prefix):
     rclpy.init(context=context)
     made = []
     try:
+        sim_time = [Parameter("use_sim_time", value=bool(namespace))]  # honoured by each
         sim = SimulatorNode(context=context, namespace=namespace or None, parameter_overrides=[
-            Parameter("simulator.outputs", value="both")])
-        est = EstimatorNode(context=context, namespace=namespace or None)
-        rec = Recorder(context=context, namespace=namespace or None)
+            Parameter("simulator.outputs", value="both"), *sim_time])
+        est = EstimatorNode(context=context, namespace=namespace or None,
+                            parameter_overrides=sim_time)
+        rec = Recorder(context=context, namespace=namespace or None, parameter_overrides=sim_time)
         made = [sim, est, rec]
+        assert all(n.get_clock().ros_time_is_active == bool(namespace) for n in made)
         published = {t for n in (sim, est) for t, _ in n.get_publisher_names_and_types_by_node(
             n.get_name(), n.get_namespace())}
         assert {f"{prefix}/vehstab/state", f"{prefix}/odom", f"{prefix}/imu",
