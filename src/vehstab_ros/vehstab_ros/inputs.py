@@ -15,7 +15,6 @@ Message types are resolved at run time by name with importlib (``pkg/msg/Type`` 
 from __future__ import annotations
 
 import importlib
-import math
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -169,10 +168,9 @@ class InputSubscriptions:
 
     def _callback(self, topic: str) -> Callable[[Any], None]:
         clock = self._node.get_clock()
-        receipt = self._layer.uses_receipt_time(topic)  # else the messages carry their stamps
 
         def callback(msg: Any) -> None:
-            now = clock.now().nanoseconds * 1e-9 if receipt else math.nan
+            now = clock.now().nanoseconds * 1e-9
             result = self._layer.on_message(topic, msg, time.monotonic(), now)
             if result is not None:
                 self._on_result(result)

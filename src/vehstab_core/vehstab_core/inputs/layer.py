@@ -132,19 +132,12 @@ class InputLayer:
         """The topics to subscribe (one subscription each)."""
         return tuple(self._by_topic)
 
-    def uses_receipt_time(self, topic: str) -> bool:
-        """Whether an input on ``topic`` has no stamp field (its stamp is the receipt time), so
-        that a node reads its clock only for such topics (a clock read per message cost as
-        much as the input's extraction at 1 kHz: bench/nodes.py ``input_profile``)."""
-        return any(spec.stamp_path is None for spec in self._by_topic[topic])
-
     def on_message(self, topic: str, msg: Any, now: float, receipt_stamp: float
                    ) -> Reading | InputProblem | None:
         """Take one message of ``topic``; return what to assess if it carries the trigger.
 
         ``now`` is the steady clock [s] (staleness), ``receipt_stamp`` the node's clock [s]
-        (the stamp of inputs without a stamp field; NaN will do for a topic whose inputs all
-        have one: :meth:`uses_receipt_time`).
+        (the stamp of inputs without a stamp field).
         """
         triggered = False
         for spec in self._by_topic[topic]:
