@@ -94,7 +94,7 @@ def test_function_level_imports_are_optional_extras_with_a_reason():
 def test_online_packages_load_no_analysis_and_no_extras(package: str):
     code = (f"import sys, {package}; "
             "print(' '.join(m for m in sys.modules if m.split('.')[0] in "
-            "('matplotlib', 'rerun', 'dask') or m.startswith(("
+            "('matplotlib', 'rerun', 'dask', 'numba') or m.startswith(("
             "'vehstab_core.analysis', 'vehstab_core.numerics', 'vehstab_core.phaseplane', "
             "'vehstab_core.precompute'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -10,7 +10,7 @@ import pytest
 from batch_inputs import batch_inputs
 from region_fixtures import region_for
 from vehstab_core.region.assess import AssessOptions, Level, StabilityMonitor, assess
-from vehstab_core.region.batch import assess_batch
+from vehstab_core.region.batch import assess_batch, warm_up
 from vehstab_core.region.series import StateSeries, run_monitor, stale_checks
 
 FLOATS = ("critical_steering_angle_left", "critical_steering_angle_right", "steering_margin",
@@ -24,7 +24,7 @@ EXACT = ("level", "reason", "boundary_type_left", "boundary_type_right", "bounda
 @pytest.fixture(scope="module")
 def basin_region(tmp_path_factory):
     region = region_for("vehicle", tmp_path_factory.mktemp("regions"), basins=True)
-    region.preload_basins()
+    warm_up(region)  # the batch path's arrays (the scalar road rebuilds the shapes it uses)
     return region
 
 

@@ -38,10 +38,12 @@ import enum
 import math
 from bisect import bisect_right
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 from ..model.single_track import _MATH, _jet, tyre_peak_force
 from ..model.reduction import linearisation_scalar, reduced_jet_scalar, reduced_point_scalar
 from ..model.roots import reference_equilibria
+from .kernels import compiled_basins
 from .prediction import fold_time_to_loss, integrated_time_to_loss
 from .table import Region
 
@@ -268,43 +270,44 @@ def _worse(a: Assessment, b: Assessment) -> bool:
         b.basin_distance if math.isfinite(b.basin_distance) else INF)
 
 
-def _segment_end(region: Region, pieces, seg_value: float, piece: int, at: float) -> float:
+def _segment_end(vals: list, seg_value: float, piece: int) -> float:
     if piece >= 0:
-        val = pieces.at(piece, at)
+        val = vals[piece]
         if val is not None:
             return val
     return seg_value
 
 
-def _edge(pieces, seg, low: bool, at: float, edge: float) -> tuple[float, int] | None:
+def _edge(vals: list, seg, low: bool, edge: float) -> tuple[float, int] | None:
     """Where the curve bounding a segment end does not reach ``at``: the table edge, NONE.
 
     The curves end only at the edges of the table (they are continued until they leave it), so a
     bound that exists on the nearest line but not at ``at`` has left through the edge.
     """
     piece = seg.piece_low if low else seg.piece_high
-    if piece < 0 or pieces.at(piece, at) is not None:
+    if piece < 0 or vals[piece] is not None:
         return None
     return edge, 0
 
 
-def _segment_ends(region: Region, pieces, seg, at: float, x: float,
-                  edges: tuple[float, float]) -> tuple[float, float, int, int]:
-    """(low, high, type_low, type_high) of a segment of the nearest line, evaluated at ``at``.
+def _segment_ends(pieces, vals: list, seg, x: float, edges: tuple[float, float]
+                  ) -> tuple[float, float, int, int]:
+    """(low, high, type_low, type_high) of a segment of the nearest line, evaluated at ``at``
+    (``vals``: every curve piece's value there, ``pieces.values_at(at)``, once per line).
 
     The ends come from the curve pieces that bound the segment on its line. Where a bounding
     curve crosses inside the segment at ``at`` although it does not on the nearest line (a curve
     leaving the table between two lines), that crossing cuts the segment: the nearest crossings
     below and above ``x`` win.
     """
-    lo = _segment_end(region, pieces, seg.low, seg.piece_low, at)
-    hi = _segment_end(region, pieces, seg.high, seg.piece_high, at)
+    lo = _segment_end(vals, seg.low, seg.piece_low)
+    hi = _segment_end(vals, seg.high, seg.piece_high)
     t_lo, t_hi = seg.type_low, seg.type_high
     e_lo, e_hi = edges
-    out = _edge(pieces, seg, True, at, e_lo)
+    out = _edge(vals, seg, True, e_lo)
     if out is not None:
         lo, t_lo = out
-    out = _edge(pieces, seg, False, at, e_hi)
+    out = _edge(vals, seg, False, e_hi)
     if out is not None:
         hi, t_hi = out
     # A crossing beyond the table (the curves are traced a little past it) is no boundary
@@ -314,10 +317,9 @@ def _segment_ends(region: Region, pieces, seg, at: float, x: float,
     if hi >= e_hi:
         hi, t_hi = e_hi, 0
     if lo < x < hi:
-        for i in range(len(pieces.param)):
+        for i, val in enumerate(vals):
             if i == seg.piece_low or i == seg.piece_high:
                 continue
-            val = pieces.at(i, at)
             if val is None or not lo < val < hi:
                 continue
             if val <= x:
@@ -367,8 +369,12 @@ def _refine_alpha(region: Region, a: float, d: float, v_eff: float
     return a, tr, det, r_ref
 
 
+@lru_cache(maxsize=512)
 def _local_stable_root(p, a0: float, d: float, v_eff: float) -> float:
-    """Stable root nearest a0 by the complete search within 0.3 rad (handles near-double roots)."""
+    """Stable root nearest a0 by the complete search within 0.3 rad (handles near-double roots).
+
+    Memoised: it costs milliseconds, and the rows of one state's worst case over beta +/- k sigma
+    repeat it with the same arguments (a third of the searches of the fleet bench's mix)."""
     roots, _ = reference_equilibria(p, d, v_eff, 0.3, center=a0)
     best = None
     for root in roots.tolist():
@@ -447,8 +453,9 @@ def _row_segments(region: Region, d: float, v_eff: float) -> list[_SegmentAt]:
     g = region.grid
     row = region.rows.lines[region.rows.nearest(v_eff, log=True)]
     segs = []
+    vals = region.vpieces.values_at(v_eff)
     for s in row:
-        lo, hi, t_lo, t_hi = _segment_ends(region, region.vpieces, s, v_eff, d,
+        lo, hi, t_lo, t_hi = _segment_ends(region.vpieces, vals, s, d,
                                            (-g.max_steering_angle, g.max_steering_angle))
         segs.append(_SegmentAt(lo, hi, t_lo, t_hi, s))
     return segs
@@ -709,8 +716,9 @@ def _speed_limits(region: Region, d_abs: float, v_eff: float, a_eq: float
                   ) -> tuple[float, float, int, int]:
     col = region.cols.lines[region.cols.nearest(d_abs, log=False)]
     best = None
+    vals = region.dpieces.values_at(d_abs)
     for s in col:
-        lo, hi, t_lo, t_hi = _segment_ends(region, region.dpieces, s, d_abs, v_eff,
+        lo, hi, t_lo, t_hi = _segment_ends(region.dpieces, vals, s, v_eff,
                                            (region.grid.speed_min, region.grid.speed_max))
         if not lo <= v_eff <= hi:
             continue
@@ -743,7 +751,8 @@ def _utilisations(region: Region, d: float, v: float, beta: float, r: float) -> 
 
 
 def _node_shape(region: Region, node: int, b_eq: float, k_eq: float):
-    """(shape, its equilibrium (beta*, psi*)) at a node matching (b_eq, k_eq), or None."""
+    """(index of the shape, its equilibrium (beta*, psi*)) at a node matching (b_eq, k_eq), or
+    None."""
     table = region.basins
     best = None
     for i in table.shapes_at(node):
@@ -753,7 +762,7 @@ def _node_shape(region: Region, node: int, b_eq: float, k_eq: float):
             best = (e, i)
     if best is None or best[0] > 0.05 or not table.ok[best[1]]:
         return None
-    return table.shape(best[1]), table.eq[best[1]]
+    return best[1], table.eq[best[1]]
 
 
 def _saddle_distance(region: Region, d: float, v_eff: float, b_eq: float, k_eq: float) -> float:
@@ -830,17 +839,21 @@ def _basin(region: Region, d: float, v_eff: float, beta: float, r: float, v: flo
         return False, 0.0, NAN  # a node lost it, and no saddle explains why: at the edge
     inside = True
     dist = depth = NAN
-    for rank, (_, shape, (cb, ck)) in enumerate(corners):
+    ka = compiled_basins(region)  # the compiled star-polygon kernels, or None: the shapes' own
+    for rank, (_, s, (cb, ck)) in enumerate(corners):
+        shape = None if ka else region.basins.shape(s)
         if rank == 0 or missing:  # the other corners need it only to shrink towards a saddle
-            node_depth = shape.signed_distance(cb, ck * to_r, v)
+            node_depth = ka.depth_one(s, to_r, v) if ka else shape.signed_distance(
+                cb, ck * to_r, v)
         k = max(1.0, node_depth / bound) if missing and node_depth > 0 else 1.0
         sb, sr = cb + k * offset_b, (ck + k * offset_k) * to_r
         if rank == 0:
-            dist = shape.signed_distance(sb, sr, v) / k
+            dist = (ka.distance_one(s, sb, sr, v) if ka else shape.signed_distance(sb, sr, v)
+                    ) / k
             depth = node_depth / k
             if dist < 0:
                 inside = False
-        elif not shape.contains(sb, sr, v):
+        elif not (ka.contains_one(s, sb, sr, v) if ka else shape.contains(sb, sr, v)):
             inside = False
     margin = min(margin, 0.5 * depth) if depth > 0 else margin
     dist -= margin

@@ -11,7 +11,8 @@ inputs and the edge cases). The common path is array-shaped and runs as numpy op
   below the tolerance, masks keep the converged ones fixed), eigenvalues, the speed limits from
   the nearest column, the subcritical band, the utilisations;
 * the four-node basin rule when all four bracketing nodes hold the equilibrium: node shapes chosen
-  by gather, the star polygons' signed distances and membership on padded arrays.
+  by gather, the star polygons' signed distances and membership on padded arrays
+  (:mod:`~vehstab_core.region.kernels`: compiled with numba when installed, else numpy).
 
   A node beyond a fold (missing the equilibrium) shrinks the others towards the saddle, found by
   a masked Newton from the other root of h's local parabola.
@@ -35,6 +36,7 @@ from ..model.single_track import _NP, _jet, tyre_peak_force
 from .assess import (NO_BASIN_NOTE, REASON_NO_EQUILIBRIUM, REASON_STABLE, REASON_SUBCRITICAL,
                      AssessOptions, Assessment, Level, _SEVERITY, _assess_one, assess,
                      decision_flags, low_margin_reason, not_applicable_reason, outside_reason)
+from .kernels import basin_arrays
 from .table import Region
 
 __all__ = ["BatchAssessment", "assess_batch", "concat_batches", "warm_up"]
@@ -129,13 +131,16 @@ class _Out:
         self.eigenvalues_real = np.full((n, 2), np.nan)
         self.eigenvalues_imag = np.full((n, 2), np.nan)
 
-    def put(self, i: int, a: Assessment) -> None:
-        self.level[i] = int(a.level)
-        self.reason[i] = a.reason
+    def put_many(self, idx: NDArray[np.int64], items: list[Assessment]) -> None:
+        """Assessment ``items[j]`` into row ``idx[j]``, one assignment per field."""
+        if not items:
+            return
+        self.level[idx] = [int(a.level) for a in items]
+        self.reason[idx] = [a.reason for a in items]
         for k in _FLOATS + _INTS + _BOOLS:
-            getattr(self, k)[i] = getattr(a, k)
-        self.eigenvalues_real[i] = a.eigenvalues_real
-        self.eigenvalues_imag[i] = a.eigenvalues_imag
+            getattr(self, k)[idx] = [getattr(a, k) for a in items]
+        self.eigenvalues_real[idx] = [a.eigenvalues_real for a in items]
+        self.eigenvalues_imag[idx] = [a.eigenvalues_imag for a in items]
 
     def names(self) -> tuple[str, ...]:
         return ("level", "reason") + _FLOATS + _INTS + _BOOLS + ("eigenvalues_real",
@@ -158,8 +163,9 @@ def assess_batch(region: Region, steering_angle: ArrayLike, longitudinal_speed: 
     n = d.size
     out = _Out(n)
     bad = _invalid(d, v, b, r, m, s, options)
-    for i in np.flatnonzero(bad):  # the reason quotes the input: the scalar code words it
-        out.put(int(i), assess(region, d[i], v[i], b[i], r[i], m[i], s[i], options))
+    bad_idx = np.flatnonzero(bad)  # the reason quotes the input: the scalar code words it
+    out.put_many(bad_idx, [assess(region, d[i], v[i], b[i], r[i], m[i], s[i], options)
+                           for i in bad_idx])
     good = np.flatnonzero(~bad)
     rows, owner, mus, betas = _expand(good, m[good], b[good], s[good], options)
     ev = _Out(rows)
@@ -271,7 +277,7 @@ class _Tables:
         self.band = tuple(np.asarray(x, float) for x in region.band)
         self.basin_delta = np.asarray(region.basin_delta)
         self.basin_speed = np.asarray(region.basin_speed)
-        self.shapes = _ShapeArrays(region) if region.has_basins else None
+        self.shapes = basin_arrays(region) if region.has_basins else None
 
 
 class _PieceArrays:
@@ -392,11 +398,14 @@ def _utilisations(p, d, v, beta, r):
 
 
 def warm_up(region: Region) -> None:
-    """Build the region's basin shapes and the batch path's flat tables now (a few seconds)
-    rather than in the first call."""
-    if region.has_basins:
-        region.preload_basins()
-    _tables(region)
+    """Build the batch path's flat tables now (about a second with basins) rather than in the
+    first call, and compile or load the basin kernels (region/kernels.py). The basin shapes
+    themselves are not rebuilt: the array path reads the packed arrays, and the rare elements
+    on the scalar road rebuild the few shapes they use."""
+    t = _tables(region)
+    if t.shapes is not None and t.shapes.uniform:  # the first call compiles or loads the kernels
+        t.shapes.signed_distance(np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.ones(1))
+        t.shapes.contains(np.zeros(1, np.int64), np.zeros(1), np.zeros(1), np.ones(1))
 
 
 def _tables(region: Region) -> _Tables:
@@ -437,9 +446,9 @@ def _evaluate(region: Region, opt: AssessOptions, d, v, beta, r, mu, ev: _Out, s
     ev.front_utilisation[idx[~slow]] = uf[~slow]
     ev.rear_utilisation[idx[~slow]] = ur[~slow]
     ev.mu_used[idx[~slow]] = mu[~slow]
-    for i in np.flatnonzero(slow):
-        ev.put(int(idx[i]), _assess_one(region, float(d[i]), float(v[i]), float(beta[i]),
-                                        float(r[i]), float(mu[i]), opt))
+    road = np.flatnonzero(slow)
+    ev.put_many(idx[road], [_assess_one(region, float(d[i]), float(v[i]), float(beta[i]),
+                                        float(r[i]), float(mu[i]), opt) for i in road])
     return int(slow.sum()), early
 
 
@@ -661,130 +670,6 @@ def _decide(region: Region, opt: AssessOptions, d, left, right, steer_margin, sp
 # ---------------------------------------------------------------------------------------------
 # Basins (``assess._basin`` when all four bracketing nodes hold the equilibrium)
 # ---------------------------------------------------------------------------------------------
-
-
-class _ShapeArrays:
-    """Every basin shape of the table padded to the same number of stars and rays."""
-
-    def __init__(self, region: Region) -> None:
-        table = region.basins
-        region.preload_basins()
-        shapes = [table.shape(i) for i in range(len(table))]
-        ks = {s.radii.size for sh in shapes for s in sh.stars}
-        self.uniform = len(ks) == 1
-        if not self.uniform:  # ragged rays: every element goes the scalar road
-            return
-        (k,) = ks
-        ns = max(len(sh.stars) for sh in shapes)
-        m = len(shapes)
-        self.k, self.ns = k, ns
-        self.node_ptr = np.asarray(table.node_ptr)
-        self.eq = np.asarray(table.eq, float).reshape(m, 2)
-        self.ok = np.asarray(table.ok, bool)
-        self.nstars = np.array([len(sh.stars) for sh in shapes])
-        self.centre = np.zeros((m, ns, 2))
-        self.frame = np.zeros((m, ns, 4))
-        self.w = np.zeros((m, ns, 4, k))  # wx, wy, wex, wey
-        self.px = np.zeros((m, ns * k))
-        self.py = np.zeros((m, ns * k))
-        self.ex = np.zeros((m, ns * k))
-        self.ey = np.zeros((m, ns * k))
-        self.inv = np.ones((m, ns * k))
-        for i, sh in enumerate(shapes):
-            if not sh.stars:
-                continue
-            pz, ec, _, inv, _, _ = sh._edges
-            q = len(sh.stars) * k
-            self.px[i, :q], self.py[i, :q] = pz.real, pz.imag
-            self.ex[i, :q], self.ey[i, :q], self.inv[i, :q] = ec.real, -ec.imag, inv
-            for j, s in enumerate(sh.stars):
-                self.centre[i, j] = s.center
-                self.frame[i, j] = s._m
-                self.w[i, j] = (s._wx, s._wy, s._wex, s._wey)
-        first = shapes[0]
-        self.wheelbase = first.wheelbase
-        self.bmax, self.rmax, self.pmax = (first.max_sideslip_angle, first.max_yaw_rate,
-                                           first.max_scaled_yaw_rate)
-        self.has_stars = self.nstars > 0
-        # The stars' part of each node's depth (its equilibrium's distance), used by every
-        # element at that node: computed once here, in chunks
-        self.eq_stars = np.concatenate([
-            self._stars_distance(c, self.eq[c, 0], self.eq[c, 1])
-            for c in np.array_split(np.arange(m), max(1, m // 512))])
-
-    def _inside_stars(self, sh, zb, zp) -> NDArray[np.bool_]:
-        """(N, n_stars) ``StarShape.inside_scalar`` of each star of shape ``sh``."""
-        c, f = self.centre[sh], self.frame[sh]
-        db, dp = zb[:, None] - c[..., 0], zp[:, None] - c[..., 1]
-        wx = f[..., 0] * db + f[..., 1] * dp
-        wy = f[..., 2] * db + f[..., 3] * dp
-        th = np.arctan2(wy, wx)
-        th = np.where(th < 0, th + 2.0 * math.pi, th)
-        k = self.k
-        ray = (th * k / (2.0 * math.pi)).astype(np.int64) % k
-        wv = self.w[sh[:, None], np.arange(self.ns)[None, :], :, ray]  # (N, ns, 4)
-        px, py, ex, ey = wv[..., 0], wv[..., 1], wv[..., 2], wv[..., 3]
-        real = np.arange(self.ns)[None, :] < self.nstars[sh][:, None]
-        return real & (ex * (wy - py) - ey * (wx - px) >= 0.0)
-
-    def contains(self, sh, b, rr, v) -> NDArray[np.bool_]:
-        """``BasinShape.contains`` for shape ``sh[i]`` at each element."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            psi = self.wheelbase * rr / v
-        ok = (np.abs(b) <= self.bmax) & (np.abs(rr) <= self.rmax) & (v > 0) & (
-            np.abs(psi) <= self.pmax)
-        return ok & self._inside_stars(sh, b, np.where(ok, psi, 0.0)).any(axis=1)
-
-    def signed_distance(self, sh, b, rr, v, stars: Array | None = None) -> Array:
-        """``BasinShape.signed_distance`` (the scalar path's arithmetic) for shape ``sh[i]``;
-        ``stars``: the stars' part if known (:attr:`eq_stars` at a node's own equilibrium)."""
-        good = (v > 0) & np.isfinite(b) & np.isfinite(rr) & np.isfinite(v) & self.has_stars[sh]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            psi = np.where(good, self.wheelbase * rr / v, 0.0)
-            psi_box = np.minimum(self.wheelbase * self.rmax / v, self.pmax)
-        b = np.where(good, b, 0.0)
-        best = self._stars_distance(sh, b, psi) if stars is None else stars
-        gb = self.bmax - np.abs(b)
-        gp = psi_box - np.abs(psi)
-        d_box = np.where((gb >= 0) & (gp >= 0), np.minimum(gb, gp),
-                         -np.hypot(np.maximum(-gb, 0.0), np.maximum(-gp, 0.0)))
-        return np.where(good, np.minimum(best, d_box), -np.inf)
-
-    def _stars_distance(self, sh, b, psi) -> Array:
-        """max over the stars of shape ``sh[i]`` of the signed distance to the star [rad]."""
-        # The scalar path's complex arithmetic in real terms, the nearest point of each edge from
-        # the squared distance (the same to rounding: sqrt of the minimum, not the minimum of
-        # hypot): a third of the work
-        dx, dy = b[:, None] - self.px[sh], psi[:, None] - self.py[sh]
-        ex, ey = self.ex[sh], self.ey[sh]
-        t = dx * ex
-        t += dy * ey
-        t *= self.inv[sh]
-        np.clip(t, 0.0, 1.0, out=t)
-        dx -= t * ex
-        dy -= t * ey
-        dx *= dx
-        dy *= dy
-        dx += dy
-        dist = np.sqrt(dx.reshape(b.size, self.ns, self.k).min(axis=2))
-        inside = self._inside_stars(sh, b, psi)
-        real = np.arange(self.ns)[None, :] < self.nstars[sh][:, None]
-        return np.where(real, np.where(inside, dist, -dist), -np.inf).max(axis=1)
-
-    def node_shape(self, node, b_eq, k_eq) -> NDArray[np.int64]:
-        """``assess._node_shape``: the index of the matching shape at each node, or -1."""
-        lo, hi = self.node_ptr[node], self.node_ptr[node + 1]
-        best = np.full(node.size, np.inf)
-        idx = np.full(node.size, -1)
-        for slot in range(int((hi - lo).max(initial=0))):
-            has = lo + slot < hi
-            i = np.where(has, lo + slot, 0)
-            e = np.hypot(self.eq[i, 0] - b_eq, self.eq[i, 1] - k_eq)
-            win = has & (e < best)
-            best[win], idx[win] = e[win], i[win]
-        keep = (idx >= 0) & (best <= 0.05)
-        keep[keep] = self.ok[idx[keep]]
-        return np.where(keep, idx, -1)
 
 
 def _basin(region: Region, t: _Tables, d, v_eff, beta, r, v, b_eq, k_eq, margin, fast):

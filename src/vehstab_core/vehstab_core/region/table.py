@@ -35,6 +35,7 @@ from ..model.params import ModelParams, RegionRange, parse_model_section
 from ..model.roots import StateBox
 from .basin_table import BasinTable
 from .file import read_region_file, write_region_file
+from .kernels import basin_arrays, kernel_backend
 from .prediction import FoldTable
 
 __all__ = ["RegionGrid", "Region", "load_region", "region_from_computation", "Segment"]
@@ -145,6 +146,10 @@ class _Pieces:
         v = self.value[i]
         return v[k] + w * (v[k + 1] - v[k])
 
+    def values_at(self, x: float) -> list[float | None]:
+        """:meth:`at` of every piece at x (the segment ends of a line need several of them)."""
+        return [self.at(i, x) for i in range(len(self.param))]
+
 
 class _Lines:
     """Rows or columns of stable segments as lists of :class:`Segment`."""
@@ -225,9 +230,13 @@ class Region:
         return len(self.basins) > 0
 
     def preload_basins(self) -> None:
-        """Rebuild every basin shape now (~1 ms each) instead of on first use in the hot path."""
+        """Rebuild every basin shape now (~1 ms each) instead of on first use in the hot path;
+        with the compiled kernels (numba installed, region/kernels.py) also their padded arrays,
+        which the scalar assessment then uses."""
         for i in range(len(self.basins)):
             self.basins.shape(i)
+        if self.has_basins and kernel_backend() == "numba":
+            basin_arrays(self)
 
     def save(self, path: str | Path) -> int:
         """Write the region to ``path``; returns the file size in bytes."""
