@@ -48,6 +48,7 @@ IMPORT_KEYS = {
     "vehiclemodels": (PIP_ONLY, "commonroad-vehicle-models"),
     "distributed": (PIP_ONLY, "distributed"),
     "pyarrow": (PIP_ONLY, "pyarrow"),
+    "numba": (PIP_ONLY, "numba"),
 }
 # Import name -> distribution name on PyPI (for vehstab_core's pyproject.toml).
 DISTRIBUTIONS = {"yaml": "pyyaml", "mcap_ros2": "mcap-ros2-support", "rerun": "rerun-sdk",
