@@ -12,7 +12,10 @@ Figures (issue 13; nothing asserts on them):
   10 % outside the table, 10 % invalid; mu 60 % known, 15 % unknown, 25 % the preset's; sigma
   > 0 for 20 %), with basins; ``batch_states_per_s_known_mu``: the same states with every
   unknown mu set to 0.6 and sigma 0 (what the rest of a log costs); ``scalar_states_per_s``:
-  :func:`assess` on 5,000 of the same states, side by side, and the ratio.
+  :func:`assess` on 5,000 of the same states, side by side, and the ratio. ``kernel_backend``:
+  the basin kernels used (numba when installed, region/kernels.py); ``..._numpy``: the same
+  batches on the numpy fallback, side by side, ``batch_kernel_speedup`` the ratio; ``..._cpu``:
+  rates from this process's CPU time (less sensitive to other load on a shared machine).
 * ``read_us_per_state``: reading a log's states (mcap + CDR), per state.
 * ``scan_states_per_s_1`` / ``_2``: a scan of ``--logs`` generated logs of ``--states`` states
   (100 Hz, known mu) on a local cluster of 1 and of 2 worker processes (after the cluster is up
@@ -50,19 +53,22 @@ from fleet_logs import write_drive_log  # noqa: E402
 from vehstab_core.fleet import connect, read_log_states, scan  # noqa: E402
 from vehstab_core.region.assess import assess  # noqa: E402
 from vehstab_core.region.batch import assess_batch, warm_up  # noqa: E402
+from vehstab_core.region.kernels import kernel_backend, use_backend  # noqa: E402
 from vehstab_core.region.table import load_region  # noqa: E402
 
 
-def _batch(region, x, reps: int = 2) -> tuple[float, float, float]:
-    best = 0.0
+def _batch(region, x, reps: int = 2) -> tuple[float, float, float, float]:
+    """(best wall rate, best CPU-time rate [states/s], scalar share, N/A share)."""
+    best = best_cpu = 0.0
     share = early = 0.0
     for _ in range(reps):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         a = assess_batch(region, x["steering_angle"], x["speed"], x["beta"], x["r"], x["mu"],
                          x["sigma"])
         best = max(best, x["speed"].size / (time.perf_counter() - t0))
+        best_cpu = max(best_cpu, x["speed"].size / (time.process_time() - c0))
         share, early = a.scalar_share, a.early_share
-    return best, share, early
+    return best, best_cpu, share, early
 
 
 def _scalar(region, x, n: int) -> float:
@@ -106,19 +112,29 @@ def main() -> int:
     warm_up(region)
     warm_s = time.perf_counter() - t0
     x = batch_inputs(args.inputs, seed=2026)
-    rate, share, early = _batch(region, x)
     known = dict(x, mu=np.where(np.isnan(x["mu"]), 0.6, x["mu"]), sigma=np.zeros_like(x["sigma"]))
-    rate_known, share_known, _ = _batch(region, known)
+    backend = kernel_backend()
+    rate, rate_cpu, share, early = _batch(region, x)
+    rate_known, rate_known_cpu, share_known, _ = _batch(region, known)
+    use_backend("numpy")  # the fallback side by side (same inputs, same process)
+    rate_np, rate_np_cpu, _, _ = _batch(region, x)
+    rate_known_np, _, _, _ = _batch(region, known)
+    use_backend(None)
     scalar = _scalar(region, x, 5000)
     profile = _profile(region, x, 3000)
     out: dict = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
                  "machine": platform.processor() or platform.machine(),
                  "cpus": os.cpu_count(), "load_average_at_start": os.getloadavg()[0],
                  "inputs": args.inputs, "region": Path(args.region).name,
-                 "warm_up_s": warm_s,
-                 "batch_states_per_s": rate, "batch_scalar_share": share,
+                 "warm_up_s": warm_s, "kernel_backend": backend,
+                 "batch_states_per_s": rate, "batch_states_per_s_cpu": rate_cpu,
+                 "batch_scalar_share": share,
                  "batch_scalar_share_not_applicable": early,
                  "batch_states_per_s_known_mu": rate_known,
+                 "batch_states_per_s_known_mu_cpu": rate_known_cpu,
+                 "batch_states_per_s_numpy": rate_np, "batch_states_per_s_numpy_cpu": rate_np_cpu,
+                 "batch_states_per_s_known_mu_numpy": rate_known_np,
+                 "batch_kernel_speedup": rate / rate_np,
                  "batch_scalar_share_known_mu": share_known,
                  "scalar_states_per_s": scalar, "batch_over_scalar": rate / scalar,
                  "scalar_profile": profile}

@@ -10,7 +10,11 @@ Figures (issue 4, "Numbers"; nothing asserts on them):
 * ``assess_p50_us`` / ``assess_p99_us``: in-process wall time of one :func:`assess` call over
   ``--inputs`` distinct inputs (80 % valid states near their equilibrium or anywhere, 10 %
   invalid: NaN, inf, V_x <= 0; 10 % outside the table), after a warm-up;
-  ``assess_p99_us_no_basin``: the same on the region without its basin shapes.
+  ``assess_p99_us_no_basin``: the same on the region without its basin shapes;
+  ``assess_p50_us_cpu`` / ``assess_p99_us_cpu``: the same calls timed by this process's CPU time
+  (on a machine shared with other jobs the wall-time tail is their preemptions).
+  ``kernel_backend``: the basin kernels the scalar path used (numba when installed, else the
+  shapes' own numpy/Python methods; region/kernels.py).
 * ``margin_max_error_rad`` / ``speed_max_error_mps``: largest error of the critical steering
   angles / speeds against the scan-and-bisect reference of the tests (no continuation code), on
   ``--margin-inputs`` off-grid inputs with one stable equilibrium, half near a boundary.
@@ -45,6 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src" / "vehstab_core" / "test"))
 
 from vehstab_core.region.assess import AssessOptions, assess  # noqa: E402
+from vehstab_core.region.kernels import kernel_backend  # noqa: E402
 from vehstab_core.analysis.equilibria import find_equilibria  # noqa: E402
 from vehstab_core.model.params import load_preset  # noqa: E402
 from vehstab_core.precompute.region import precompute_region  # noqa: E402
@@ -80,6 +85,17 @@ def _time(region: Region, inputs: list[tuple], options: AssessOptions = AssessOp
     for i, x in enumerate(inputs):
         t0 = clock()
         assess(region, *x, options=options)
+        ts[i] = clock() - t0
+    return ts / 1e3
+
+
+def _cpu_time(region: Region, inputs: list[tuple]) -> np.ndarray:
+    """Per-call CPU time of this process [us] (what a loaded machine's preemptions leave out)."""
+    ts = np.empty(len(inputs))
+    clock = time.process_time_ns
+    for i, x in enumerate(inputs):
+        t0 = clock()
+        assess(region, *x)
         ts[i] = clock() - t0
     return ts / 1e3
 
@@ -212,7 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {"preset": preset.name, "date": dt.date.today().isoformat(),
                     "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                                 "numpy": np.__version__,
-                                "load_average": list(os.getloadavg())}}
+                                "load_average": list(os.getloadavg())},
+                    "kernel_backend": kernel_backend()}
     if args.precompute:
         t0 = time.perf_counter()
         res = precompute_region(preset.model, RegionGrid.for_model(preset.model))
@@ -237,10 +254,13 @@ def main(argv: list[str] | None = None) -> int:
     inputs = _inputs(region, args.inputs, rng)
     ts = _time(region, inputs)
     ts_nb = _time(_without_basins(region), inputs)
+    ts_cpu = _cpu_time(region, inputs)
     result.update(assess_inputs=len(inputs), assess_p50_us=float(np.percentile(ts, 50)),
                   assess_p99_us=float(np.percentile(ts, 99)),
                   assess_p50_us_no_basin=float(np.percentile(ts_nb, 50)),
-                  assess_p99_us_no_basin=float(np.percentile(ts_nb, 99)))
+                  assess_p99_us_no_basin=float(np.percentile(ts_nb, 99)),
+                  assess_p50_us_cpu=float(np.percentile(ts_cpu, 50)),
+                  assess_p99_us_cpu=float(np.percentile(ts_cpu, 99)))
     print(f"assess: p50 {result['assess_p50_us']:.1f} us, p99 {result['assess_p99_us']:.1f} us; "
           f"without basins p50 {result['assess_p50_us_no_basin']:.1f}, "
           f"p99 {result['assess_p99_us_no_basin']:.1f} us  (n = {len(inputs)})")
