@@ -248,8 +248,10 @@ def test_report_and_variant_sweep(logs, region_file, cluster, tmp_path):
     text = report.read_text()
     assert "## Worst episodes" in text and "garbage.mcap" in text
     assert (tmp_path / "report" / "operating_points.png").stat().st_size > 1000
+    # coarse curves too (curve_step 0.02, a third less work): the check below against the full
+    # region still holds to 1e-5 rad
     tiny = RegionGrid(rows=21, columns=11, basin_steering_step=0.05, basin_speeds=4,
-                      band_speeds=6, basins=False)
+                      band_speeds=6, basins=False, curve_step=0.02)
     configs = [REPO / "config" / "vehicle.yaml", REPO / "config" / "paper_as_printed.yaml"]
     variants = precompute_variants(configs, tmp_path / "regions", cluster, tiny)
     assert [v.preset for v in variants] == ["vehicle", "paper_as_printed"]

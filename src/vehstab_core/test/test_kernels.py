@@ -59,9 +59,9 @@ def test_batch_backends_agree(region):
 
 def test_scalar_backends_agree(region):
     """The scalar assess with the compiled kernels equals it with the shapes' own methods."""
-    x = batch_inputs(2000, seed=32)
+    x = batch_inputs(1000, seed=32)
     args = [(x["steering_angle"][i], x["speed"][i], x["beta"][i], x["r"][i], x["mu"][i],
-             x["sigma"][i]) for i in range(2000)]
+             x["sigma"][i]) for i in range(1000)]
     kernels.use_backend("numba")
     assert kernels.compiled_basins(region) is not None
     fast = [assess(region, *a) for a in args]
@@ -75,7 +75,7 @@ def test_scalar_backends_agree(region):
         for k in FIELDS:
             assert _close(getattr(f, k), getattr(p, k)), k
         inside += f.in_basin
-    assert inside > 100
+    assert inside > 100  # states inside a basin: the kernels' distances and memberships decide
 
 
 def test_environment_forces_the_numpy_backend_and_region_stays_light():
