@@ -16,9 +16,10 @@ from vehstab_core.region.series import StateSeries, run_monitor, stale_checks
 FLOATS = ("critical_steering_angle_left", "critical_steering_angle_right", "steering_margin",
           "critical_speed_lower", "critical_speed_upper", "speed_margin", "basin_distance",
           "basin_depth", "equilibrium_sideslip_angle", "equilibrium_yaw_rate",
-          "front_utilisation", "rear_utilisation", "mu_used")
+          "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin")
 EXACT = ("level", "reason", "boundary_type_left", "boundary_type_right", "boundary_type_lower",
-         "boundary_type_upper", "in_basin", "in_subcritical_region")
+         "boundary_type_upper", "in_basin", "in_subcritical_region", "limit_kind",
+         "saturating_axle")
 
 
 @pytest.fixture(scope="module")

@@ -49,6 +49,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..errors import InputError
+from ..model.axle import Axle
 from ..model.params import ModelParams
 from ..model.reduction import reduced_jet_scalar, state_from_alpha_r_scalar
 from ..model.single_track import friction_scale, tyre_jet_scalar, tyre_peak_force
@@ -76,13 +77,6 @@ NAN = math.nan
 BandEnd = Callable[[ModelParams, float], float]
 """``band_end(reference_params, V_eff)`` -> delta where the subcritical cycle ends [rad] (NaN if
 not found); :func:`vehstab_core.phaseplane.cycles.cycle_end` does this (a layer above)."""
-
-
-class Axle(str, enum.Enum):
-    """An axle of the single-track model."""
-
-    FRONT = "front"
-    REAR = "rear"
 
 
 class Side(enum.IntEnum):
@@ -135,7 +129,8 @@ class GripLimit:
         return {"side": self.side.name.lower(),
                 "max_lateral_acceleration": self.max_lateral_acceleration,
                 "steering_angle": self.steering_angle, "kind": self.kind.value,
-                "limiting_axle": None if self.limiting_axle is None else self.limiting_axle.value,
+                "limiting_axle": None if self.limiting_axle is None
+                else self.limiting_axle.name.lower(),
                 "front_utilisation": self.front_utilisation,
                 "rear_utilisation": self.rear_utilisation,
                 "sideslip_angle": self.sideslip_angle, "yaw_rate": self.yaw_rate}

@@ -48,7 +48,7 @@ def _print_speed(name: str, lim: SteeringLimits) -> None:
     if math.isnan(g.max_lateral_acceleration):
         print("  grip limit: n/a (driving straight is not stable)")
     else:
-        axle = g.limiting_axle.value if g.limiting_axle else "n/a"
+        axle = g.limiting_axle.name.lower() if g.limiting_axle else "n/a"
         print(f"  grip limit: a_y = {g.max_lateral_acceleration:.3f} m/s^2 "
               f"({g.max_lateral_acceleration / G:.3f} g) at delta = +/-{g.steering_angle:.4f} rad,"
               f" {g.kind.value}; {axle} axle saturates first (utilisation front "

@@ -1,5 +1,6 @@
 """The single-track vehicle model: parameters and presets, Pacejka tyres, the equations of motion, the reduction to one unknown."""
 
+from .axle import Axle
 from .escape import time_to_sideslip_bound
 from .loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
 from .params import (
@@ -19,7 +20,7 @@ from .single_track import (
 )
 
 __all__ = [
-    'time_to_sideslip_bound', 'LOSS_OF_CONTROL_SIDESLIP_ANGLE', 'Vehicle', 'Tyre', 'Road',
+    'Axle', 'time_to_sideslip_bound', 'LOSS_OF_CONTROL_SIDESLIP_ANGLE', 'Vehicle', 'Tyre', 'Road',
     'RegionRange', 'ModelParams', 'Preset', 'load_preset', 'parse_model_section', 'model_hash',
     'preset_dir', 'SPIN_OUT_SIDESLIP_ANGLE', 'PlanarField', 'ReducedJet', 'reduced_jet',
     'reduced_jet_scalar', 'linearisation_scalar', 'reduced_point', 'reduced_point_scalar',

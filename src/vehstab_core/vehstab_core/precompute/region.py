@@ -19,11 +19,14 @@ from numpy.typing import NDArray
 
 from ..analysis.boundary import StabilityBoundary, stability_boundary
 from ..analysis.branches import Parameter, StableSegment, bifurcation_diagram, stable_segments
+from ..analysis.limits import GripLimit, GripLimitKind, Side, grip_limit
+from ..model.axle import Axle
 from ..model.loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
 from ..model.params import ModelParams, model_hash
 from ..numerics.continuation import ContinuationOptions
 from ..phaseplane.basins import BasinOptions
 from ..phaseplane.cycles import subcritical_band
+from ..region.grip import LimitKind
 from ..region.table import RegionGrid
 from .basin_grid import NodeShape, node_basins, pack_nodes
 from .prediction import fold_piece_table
@@ -62,11 +65,29 @@ def _pieces(param: Array, other: Array, mask: NDArray[np.bool_]) -> list[tuple[A
 _LINE_OPTIONS = ContinuationOptions(step=0.005, max_step=0.015)
 
 
-def _row_task(args) -> tuple[StableSegment, ...]:
+def _row_task(args) -> tuple[tuple[StableSegment, ...], GripLimit]:
+    """A row's stable segments and the grip limit of its branch through delta = 0 (left side:
+    the model is odd), from the one diagram."""
     params, v, dmax = args
     diag = bifurcation_diagram(params, Parameter.STEERING_ANGLE, longitudinal_speed=v,
                                parameter_range=(-dmax, dmax), options=_LINE_OPTIONS)
-    return stable_segments(diag)
+    grip = grip_limit(params, v, params.road.mu, side=Side.LEFT, max_steering_angle=dmax,
+                      diagram=diag)
+    return stable_segments(diag), grip
+
+
+_KIND_CODE = {GripLimitKind.NONE: LimitKind.NONE, GripLimitKind.STABILITY: LimitKind.SPIN,
+              GripLimitKind.PLOUGH: LimitKind.PLOUGH}
+
+
+def _grip_arrays(grips: list[GripLimit]) -> dict[str, Array]:
+    """The rows' grip limits as the region file stores them (region/grip.py)."""
+    return {"row_grip_lateral_acceleration": np.array([g.max_lateral_acceleration
+                                                       for g in grips], float),
+            "row_grip_steering_angle": np.array([g.steering_angle for g in grips], float),
+            "row_grip_kind": np.array([int(_KIND_CODE[g.kind]) for g in grips], np.int8),
+            "row_grip_axle": np.array([int(g.limiting_axle or Axle.NONE) for g in grips],
+                                      np.int8)}
 
 
 def _column_task(args) -> tuple[StableSegment, ...]:
@@ -250,11 +271,13 @@ def precompute_region(params: ModelParams, grid: RegionGrid = RegionGrid(),
     tasks_basin = [(ref, float(d), float(v), grid.basin_angles, band_obj) for v in bv for d in bd] \
         if grid.basins else []
     runner = _TaskRunner(workers, len(tasks_rows) + len(tasks_cols) + len(tasks_basin), say)
-    row_segs = runner.run(_row_task, tasks_rows, "steering structure")
+    row_out = runner.run(_row_task, tasks_rows, "steering structure")
+    row_segs = [segs for segs, _ in row_out]
     col_segs = runner.run(_column_task, tasks_cols, "speed structure")
     basin_nodes = runner.run(_basin_task, tasks_basin, "basins") if tasks_basin else []
     arrays = _line_arrays(rows, cols, row_segs, col_segs, curves)
     arrays.update(curves.arrays)
+    arrays.update(_grip_arrays([grip for _, grip in row_out]))
     arrays.update(_band_and_basin_arrays(band_obj, bd, bv, basin_nodes, grid.basin_angles))
     say(0.99, "region: fold normal forms")
     arrays["vpiece_fold"] = fold_piece_table(ref, curves.vpieces, curves.valpha, curves.vtypes,

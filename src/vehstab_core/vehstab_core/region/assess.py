@@ -42,6 +42,8 @@ from dataclasses import dataclass, field, replace
 from ..model.single_track import _MATH, _jet, tyre_peak_force
 from ..model.reduction import linearisation_scalar, reduced_jet_scalar, reduced_point_scalar
 from ..model.roots import reference_equilibria
+from ..model.axle import Axle
+from .grip import LimitKind
 from .prediction import fold_time_to_loss, integrated_time_to_loss
 from .table import Region
 
@@ -117,6 +119,11 @@ class AssessOptions:
     """STATIC (the original rule) or PREDICTIVE (UNSTABLE only with loss within the horizon)."""
     prediction_horizon: float = 1.5
     """Under PREDICTIVE: UNSTABLE when the predicted time to loss is at most this [s]."""
+    grip_margin_fraction: float = 0.1
+    """LOW_MARGIN when the lateral acceleration margin is below this fraction of the grip limit
+    (the largest steady a_y of the stable branch, region/grip.py) [-], or the steering is past
+    the a_y peak of a plough limit (0.1: beyond 90 % of the limit). Relative, because the limit
+    scales with friction (10.2 m/s^2 for bmw_320i on a dry road, a third of it on snow)."""
 
 
 @dataclass(frozen=True)
@@ -152,12 +159,22 @@ class Assessment:
     """Predicted time until |beta| exceeds the loss bound if the inputs are held [s]
     (region/prediction.py): +inf when the state converges, NaN when not known (no basin or
     prediction data in the region, or not computed)."""
+    lateral_acceleration_margin: float = NAN
+    """Grip limit minus the current steady lateral acceleration, a_y,max - |V_x r| [m/s^2]
+    (region/grip.py); NaN when not known (old region file, no stable straight-ahead branch)."""
+    limit_kind: LimitKind = LimitKind.NONE
+    """Which limit is near: SPIN (the stable set's end, a fold or Hopf point, or the state is
+    past it), PLOUGH (the steady a_y peaks first: terminal understeer) or NONE."""
+    saturating_axle: Axle = Axle.NONE
+    """The axle that saturates first at this speed's grip limit (NONE: not known)."""
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the StabilityStatus field names (level as its name too)."""
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
         d["level"] = int(self.level)
         d["level_name"] = self.level.name
+        d["limit_kind"] = int(self.limit_kind)
+        d["saturating_axle"] = int(self.saturating_axle)
         d["eigenvalues_real"] = list(self.eigenvalues_real)
         d["eigenvalues_imag"] = list(self.eigenvalues_imag)
         return d
@@ -504,19 +521,43 @@ class DecisionFlags:
     low_steering: object
     low_speed: object
     low_basin: object
+    low_grip: object
+    """The lateral acceleration margin below its fraction of the grip limit, or the steering
+    past a plough's a_y peak (only where the row has a limit: kind SPIN or PLOUGH)."""
+
+
+@dataclass(frozen=True)
+class GripState:
+    """The grip margin of one state (or arrays of them): what :func:`decision_flags` and the
+    reasons read."""
+
+    limit: object
+    """a_y,max on the actual road [m/s^2]."""
+    margin: object
+    """a_y,max - |V_x r| [m/s^2]."""
+    peak_steering_angle: object
+    """delta where a_y peaks [rad] (friction invariant)."""
+    kind: object
+    """The row's LimitKind value (NONE: no limit in the table)."""
+    axle: object
+    """The row's Axle value."""
 
 
 def decision_flags(opt: AssessOptions, has_basins: bool, in_basin, in_band, steer_margin,
-                   steer_ref, speed_margin, bdist, bdepth) -> DecisionFlags:
+                   steer_ref, speed_margin, bdist, bdepth, steer_abs, grip: GripState
+                   ) -> DecisionFlags:
     """The level rule's conditions for a state with a stable equilibrium. One rule for the
     scalar :func:`assess` and the batch: only comparisons, ``&`` and ``^``, which floats and
     numpy arrays evaluate alike. Levels: UNSTABLE if ``outside``, else SUBCRITICAL if
-    ``subcritical``, else LOW_MARGIN if any ``low_*``, else STABLE."""
+    ``subcritical``, else LOW_MARGIN if any ``low_*``, else STABLE. ``steer_abs`` = |delta|."""
     outside = has_basins & (in_basin ^ True)
+    past_peak = (grip.kind == LimitKind.PLOUGH) & (steer_abs >= grip.peak_steering_angle)
+    low_grip = (grip.kind != LimitKind.NONE) & (
+        (grip.margin < opt.grip_margin_fraction * grip.limit) | past_peak)
     return DecisionFlags(outside, in_band & (outside ^ True),
                          steer_margin < opt.steering_margin_fraction * steer_ref,
                          speed_margin < opt.speed_margin_threshold,
-                         has_basins & (bdist < opt.basin_depth_fraction * bdepth))
+                         has_basins & (bdist < opt.basin_depth_fraction * bdepth), low_grip)
 
 
 def outside_reason(bdist: float) -> str:
@@ -525,21 +566,43 @@ def outside_reason(bdist: float) -> str:
             "state at the edge of the basin (within one grid cell of a bifurcation)")
 
 
+def plough_reason(steer_abs: float, margin: float, limit: float, peak: float,
+                  axle: int) -> str:
+    """Why a state is near a plough limit (terminal understeer): the axle at its grip limit."""
+    name = Axle(int(axle)).name.lower()
+    if steer_abs >= peak:
+        return (f"plough: {name} axle past the grip limit (steering {steer_abs - peak:.4f} rad "
+                f"beyond the a_y peak at {peak:.4f} rad; running wide)")
+    return (f"plough: {name} axle at the grip limit (lateral acceleration margin "
+            f"{margin:.2f} m/s^2, {margin / limit:.0%} of {limit:.2f} m/s^2)")
+
+
 def low_margin_reason(low_steering: bool, low_speed: bool, low_basin: bool, steer_margin: float,
                       steer_ref: float, speed_margin: float, bdist: float, bdepth: float,
-                      note: str) -> str:
-    """The LOW_MARGIN reason, quoting the margins below their thresholds."""
+                      note: str, low_grip: bool = False, steer_abs: float = NAN,
+                      grip: GripState | None = None) -> str:
+    """The LOW_MARGIN reason, quoting the margins below their thresholds; a plough limit
+    first, with a reason of its own ("plough: front axle at the grip limit ...")."""
     low = []
+    plough = low_grip and grip is not None and int(grip.kind) == LimitKind.PLOUGH
     if low_steering:
         low.append(f"steering margin {steer_margin:.4f} rad ({steer_margin / steer_ref:.0%})")
     if low_speed:
         low.append(f"speed margin {speed_margin:.3g} m/s")
     if low_basin:
         low.append(f"basin distance {bdist:.4f} ({bdist / bdepth:.0%} of its depth)")
-    return "low margin: " + ", ".join(low) + note
+    if low_grip and not plough and grip is not None:
+        low.append(f"lateral acceleration margin {float(grip.margin):.2f} m/s^2 "
+                   f"({float(grip.margin) / float(grip.limit):.0%} of the grip limit)")
+    if not plough:
+        return "low margin: " + ", ".join(low) + note
+    text = plough_reason(steer_abs, float(grip.margin), float(grip.limit),
+                         float(grip.peak_steering_angle), int(grip.axle))
+    return text + ("; low margin: " + ", ".join(low) if low else "") + note
 
 
-def _classify(region: Region, opt: AssessOptions, d: float, common: dict) -> Assessment:
+def _classify(region: Region, opt: AssessOptions, d: float, common: dict, grip: GripState
+              ) -> Assessment:
     """The level and reason from the fields of a state with a stable equilibrium."""
     note = "" if region.has_basins else NO_BASIN_NOTE
     bdist, bdepth = common["basin_distance"], common["basin_depth"]
@@ -548,16 +611,36 @@ def _classify(region: Region, opt: AssessOptions, d: float, common: dict) -> Ass
                                    common["critical_steering_angle_right"], d)
     f = decision_flags(opt, region.has_basins, common["in_basin"],
                        common["in_subcritical_region"], steer_margin, steer_ref, speed_margin,
-                       bdist, bdepth)
+                       bdist, bdepth, abs(d), grip)
+    common["limit_kind"] = limit_kind(bool(f.outside), grip.kind, steer_ref)
     if f.outside:
         return Assessment(Level.UNSTABLE, outside_reason(bdist), **common)
     if f.subcritical:
         return Assessment(Level.SUBCRITICAL, REASON_SUBCRITICAL + note, **common)
-    if f.low_steering or f.low_speed or f.low_basin:
+    if f.low_steering or f.low_speed or f.low_basin or f.low_grip:
         return Assessment(Level.LOW_MARGIN, low_margin_reason(
             f.low_steering, f.low_speed, f.low_basin, steer_margin, steer_ref, speed_margin,
-            bdist, bdepth, note), **common)
+            bdist, bdepth, note, bool(f.low_grip), abs(d), grip), **common)
     return Assessment(Level.STABLE, REASON_STABLE + note, **common)
+
+
+def limit_kind(outside: bool, row_kind: int, steer_ref: float) -> LimitKind:
+    """Which limit is near a state with a stable equilibrium: SPIN outside its basin; PLOUGH
+    where the row's a_y peaks inside the stable set; SPIN where the nearer steering boundary is a
+    fold or Hopf point (``steer_ref`` finite); else NONE."""
+    if outside:
+        return LimitKind.SPIN
+    if row_kind == LimitKind.PLOUGH:
+        return LimitKind.PLOUGH
+    return LimitKind.SPIN if steer_ref < INF else LimitKind.NONE
+
+
+def grip_state(region: Region, v_eff: float, v: float, r: float, mu_scale: float) -> GripState:
+    """The grip margin at V_eff [m/s] of a state with V_x [m/s], yaw rate r [rad/s] on a road
+    with mu / mu_ref = ``mu_scale``."""
+    ay, peak, kind, axle = region.grip.at(v_eff, region.rows.nearest(v_eff, log=True))
+    limit = ay * mu_scale
+    return GripState(limit, limit - abs(v * r), peak, kind, axle)
 
 
 def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: float,
@@ -574,7 +657,8 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
     segs = _row_segments(region, d, v_eff)
     eq = _nearest_equilibrium(region, segs, d, v_eff, beta, kappa)
     if eq is None:
-        out = _no_equilibrium(region, d, v, v_eff, root, segs, uf, ur, mu)
+        out = _no_equilibrium(region, d, v_eff, segs, uf, ur, mu,
+                              grip_state(region, v_eff, v, r, mu / p.road.mu_ref))
         if not _predicting(opt):
             return out
         # replace() only on this path: on the hot path of a stable state it would cost ~5 %.
@@ -599,6 +683,7 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
     ev_re, ev_im = _eigenvalues(eq.trace, eq.det, root)
     ttl = _basin_time_to_loss(region, opt, in_basin, d, v_eff, beta, r / root,
                               (eq.sideslip_angle, eq.yaw_rate_ref)) / root
+    grip = grip_state(region, v_eff, v, r, mu / p.road.mu_ref)
     common = dict(
         boundary_type_left=t_left_hi, boundary_type_right=t_left_lo,
         boundary_type_lower=t_lo, boundary_type_upper=t_hi,
@@ -608,8 +693,9 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
         basin_distance=bdist, basin_depth=bdepth, in_subcritical_region=in_band,
         equilibrium_sideslip_angle=eq.sideslip_angle, equilibrium_yaw_rate=eq.yaw_rate_ref * root,
         eigenvalues_real=ev_re, eigenvalues_imag=ev_im,
-        front_utilisation=uf, rear_utilisation=ur, mu_used=mu, time_to_loss_s=ttl)
-    return _classify(region, opt, d, common)
+        front_utilisation=uf, rear_utilisation=ur, mu_used=mu, time_to_loss_s=ttl,
+        lateral_acceleration_margin=grip.margin, saturating_axle=Axle(grip.axle))
+    return _classify(region, opt, d, common, grip)
 
 
 def _basin_time_to_loss(region: Region, opt: AssessOptions, in_basin: bool, d: float,
@@ -676,8 +762,13 @@ def _fold_time(region: Region, piece: int, d: float, v_eff: float, beta: float,
                              region.params.vehicle.wheelbase / v_eff)
 
 
-def _no_equilibrium(region: Region, d: float, v: float, v_eff: float, root: float,
-                    segs: list[_SegmentAt], uf: float, ur: float, mu: float) -> Assessment:
+def _no_equilibrium(region: Region, d: float, v_eff: float, segs: list[_SegmentAt],
+                    uf: float, ur: float, mu: float, grip: GripState) -> Assessment:
+    """UNSTABLE without a stable equilibrium at the inputs: the critical angles are where
+    stability is regained; past a fold or Hopf point the limit is a spin."""
+    extra = dict(front_utilisation=uf, rear_utilisation=ur, mu_used=mu,
+                 lateral_acceleration_margin=grip.margin, saturating_axle=Axle(grip.axle),
+                 in_basin=False, in_subcritical_region=_in_band(region, abs(d), v_eff))
     holding = [z for z in segs if z.low < d < z.high]
     if holding:
         # A segment of the nearest row nominally holds delta, but its equilibrium is not stable
@@ -688,21 +779,24 @@ def _no_equilibrium(region: Region, d: float, v: float, v_eff: float, root: floa
         margin = -min(d - lo, hi - d)
         left = left if tl else INF
         right = right if tr else -INF
-        return Assessment(Level.UNSTABLE, REASON_EDGE_OF_SEGMENT, boundary_type_left=tl, boundary_type_right=tr,
-                          critical_steering_angle_left=left, critical_steering_angle_right=right,
-                          steering_margin=margin, in_basin=False,
-                          in_subcritical_region=_in_band(region, abs(d), v_eff),
-                          front_utilisation=uf, rear_utilisation=ur, mu_used=mu)
+        return Assessment(Level.UNSTABLE, REASON_EDGE_OF_SEGMENT, boundary_type_left=tl,
+                          boundary_type_right=tr, critical_steering_angle_left=left,
+                          critical_steering_angle_right=right, steering_margin=margin,
+                          limit_kind=_spin_if(tl, tr), **extra)
     above = [(z.low, z.type_low) for z in segs if z.low >= d]
     below = [(z.high, z.type_high) for z in segs if z.high <= d]
     left, tl = min(above) if above else (INF, 0)
     right, tr = max(below) if below else (-INF, 0)
     margin = -min(left - d, d - right)
-    return Assessment(Level.UNSTABLE, REASON_NO_EQUILIBRIUM, boundary_type_left=tl, boundary_type_right=tr,
-                      critical_steering_angle_left=left, critical_steering_angle_right=right,
-                      steering_margin=margin, in_basin=False,
-                      in_subcritical_region=_in_band(region, abs(d), v_eff),
-                      front_utilisation=uf, rear_utilisation=ur, mu_used=mu)
+    return Assessment(Level.UNSTABLE, REASON_NO_EQUILIBRIUM, boundary_type_left=tl,
+                      boundary_type_right=tr, critical_steering_angle_left=left,
+                      critical_steering_angle_right=right, steering_margin=margin,
+                      limit_kind=_spin_if(tl, tr), **extra)
+
+
+def _spin_if(type_left: int, type_right: int) -> LimitKind:
+    """No stable equilibrium: SPIN when a fold or Hopf point bounds it, else NONE."""
+    return LimitKind.SPIN if type_left or type_right else LimitKind.NONE
 
 
 def _speed_limits(region: Region, d_abs: float, v_eff: float, a_eq: float

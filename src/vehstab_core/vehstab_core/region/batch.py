@@ -30,11 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..model.axle import Axle
 from ..model.reduction import reduced_jet, reduced_point
 from ..model.single_track import _NP, _jet, tyre_peak_force
 from .assess import (NO_BASIN_NOTE, REASON_NO_EQUILIBRIUM, REASON_STABLE, REASON_SUBCRITICAL,
-                     AssessOptions, Assessment, Level, _SEVERITY, _assess_one, assess,
-                     decision_flags, low_margin_reason, not_applicable_reason, outside_reason)
+                     AssessOptions, Assessment, GripState, Level, _SEVERITY, _assess_one,
+                     assess, decision_flags, low_margin_reason, not_applicable_reason,
+                     outside_reason)
+from .grip import LimitKind
 from .table import Region
 
 __all__ = ["BatchAssessment", "assess_batch", "concat_batches", "warm_up"]
@@ -45,9 +48,9 @@ _CHUNK = 4096
 _FLOATS = ("critical_steering_angle_left", "critical_steering_angle_right", "steering_margin",
            "critical_speed_lower", "critical_speed_upper", "speed_margin", "basin_distance",
            "basin_depth", "equilibrium_sideslip_angle", "equilibrium_yaw_rate",
-           "front_utilisation", "rear_utilisation", "mu_used")
+           "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin")
 _INTS = ("boundary_type_left", "boundary_type_right", "boundary_type_lower",
-         "boundary_type_upper")
+         "boundary_type_upper", "limit_kind", "saturating_axle")
 _BOOLS = ("in_basin", "in_subcritical_region")
 _SEV = np.array([_SEVERITY[Level(i)] for i in range(len(Level))])
 
@@ -82,6 +85,11 @@ class BatchAssessment:
     front_utilisation: Array
     rear_utilisation: Array
     mu_used: Array
+    lateral_acceleration_margin: Array
+    limit_kind: NDArray[np.int8]
+    """:class:`LimitKind` values."""
+    saturating_axle: NDArray[np.int8]
+    """:class:`Axle` values."""
     scalar_share: float = 0.0
     """Fraction of the (expanded) evaluations that took the scalar road [-]."""
     early_share: float = 0.0
@@ -94,6 +102,8 @@ class BatchAssessment:
         """Element ``i`` as an :class:`Assessment`."""
         kw = {k: float(getattr(self, k)[i]) for k in _FLOATS}
         kw.update({k: int(getattr(self, k)[i]) for k in _INTS})
+        kw["limit_kind"] = LimitKind(kw["limit_kind"])
+        kw["saturating_axle"] = Axle(kw["saturating_axle"])
         kw.update({k: bool(getattr(self, k)[i]) for k in _BOOLS})
         kw["eigenvalues_real"] = tuple(float(x) for x in self.eigenvalues_real[i])
         kw["eigenvalues_imag"] = tuple(float(x) for x in self.eigenvalues_imag[i])
@@ -272,6 +282,31 @@ class _Tables:
         self.basin_delta = np.asarray(region.basin_delta)
         self.basin_speed = np.asarray(region.basin_speed)
         self.shapes = _ShapeArrays(region) if region.has_basins else None
+        self.grip = _GripArrays(region)
+
+
+class _GripArrays:
+    """``region.grip`` (region/grip.py) on arrays, same rounding."""
+
+    def __init__(self, region: Region) -> None:
+        g = region.grip
+        self.speed = np.asarray(g.speed, float)
+        self.ay, self.delta = np.asarray(g.ay, float), np.asarray(g.delta, float)
+        self.kind, self.axle = np.asarray(g.kind, np.int8), np.asarray(g.axle, np.int8)
+
+    def state(self, v_eff, nearest, v, r, mu_scale) -> GripState:
+        """``assess.grip_state`` of every element (``nearest``: the nearest rows)."""
+        sp = self.speed
+        k = np.clip(np.searchsorted(sp, v_eff, side="right") - 1, 0, sp.size - 2)
+        w = (v_eff - sp[k]) / (sp[k + 1] - sp[k])
+
+        def blend(ys):
+            lo, hi = ys[k], ys[k + 1]
+            return np.where(np.isnan(lo) | np.isnan(hi), ys[nearest], lo + w * (hi - lo))
+
+        limit = blend(self.ay) * mu_scale
+        return GripState(limit, limit - np.abs(v * r), blend(self.delta), self.kind[nearest],
+                         self.axle[nearest])
 
 
 class _PieceArrays:
@@ -426,13 +461,15 @@ def _evaluate(region: Region, opt: AssessOptions, d, v, beta, r, mu, ev: _Out, s
     eq = _equilibrium(region, t, d, v_eff, beta, kappa, na)
     slow |= eq.none
     fast = ~slow & ~eq.noeq & ~na
-    res = _structure(region, t, opt, d, v, v_eff, root, beta, r, eq, fast)
+    grip = t.grip.state(v_eff, t.rows.nearest(np.where(na, g.speed_min, v_eff), log=True), v, r,
+                        mu / p.road.mu_ref)
+    res = _structure(region, t, opt, d, v, v_eff, root, beta, r, eq, fast, grip)
     slow |= res.pop("scalar")
     idx = np.arange(sl.start, sl.stop)
     done = fast & ~slow
     for k, val in res.items():
         getattr(ev, k)[idx[done]] = val[done]
-    _no_equilibrium(region, t, ev, idx, d, v_eff, eq)
+    _no_equilibrium(region, t, ev, idx, d, v_eff, eq, grip)
     _not_applicable(g, ev, idx, v, v_eff, d, low, high, wide)
     ev.front_utilisation[idx[~slow]] = uf[~slow]
     ev.rear_utilisation[idx[~slow]] = ur[~slow]
@@ -516,7 +553,8 @@ def _equilibrium(region: Region, t: _Tables, d, v_eff, beta, kappa, skip) -> _Eq
     return e
 
 
-def _no_equilibrium(region: Region, t: _Tables, ev: _Out, rows, d, v_eff, eq: _Eq) -> None:
+def _no_equilibrium(region: Region, t: _Tables, ev: _Out, rows, d, v_eff, eq: _Eq,
+                    grip: GripState) -> None:
     """``assess._no_equilibrium`` when no segment holds delta: the nearest segment ends above
     and below (the smallest (low, type) at or above delta, the largest (high, type) at or
     below), where stability is regained."""
@@ -538,10 +576,13 @@ def _no_equilibrium(region: Region, t: _Tables, ev: _Out, rows, d, v_eff, eq: _E
     ev.steering_margin[idx] = -np.minimum(left - d, d - right)[m]
     ev.in_basin[idx] = False
     ev.in_subcritical_region[idx] = _in_band(t, np.abs(d), v_eff)[m]
+    ev.lateral_acceleration_margin[idx] = grip.margin[m]
+    ev.saturating_axle[idx] = grip.axle[m]
+    ev.limit_kind[idx] = np.where((tl[m] != 0) | (tr[m] != 0), LimitKind.SPIN, LimitKind.NONE)
 
 
 def _structure(region: Region, t: _Tables, opt: AssessOptions, d, v, v_eff, root, beta, r,
-               eq: _Eq, fast) -> dict:
+               eq: _Eq, fast, grip: GripState) -> dict:
     """Every field but the utilisations and mu of the elements with an equilibrium (``fast``)."""
     veh = region.params.vehicle
     n = d.size
@@ -569,8 +610,8 @@ def _structure(region: Region, t: _Tables, opt: AssessOptions, d, v, v_eff, root
     else:
         in_basin, bdist, bdepth = np.zeros(n, bool), np.full(n, np.nan), np.full(n, np.nan)
         missing = np.zeros(n, bool)
-    level, reason = _decide(region, opt, d, left, right, steer_margin, speed_margin, in_basin,
-                            bdist, bdepth, in_band, fast & ~missing)
+    level, reason, kind = _decide(region, opt, d, left, right, steer_margin, speed_margin,
+                                  in_basin, bdist, bdepth, in_band, fast & ~missing, grip)
     return dict(level=level, reason=reason, boundary_type_left=eq.t_hi,
                 boundary_type_right=eq.t_lo, boundary_type_lower=t_lo, boundary_type_upper=t_hi,
                 critical_steering_angle_left=left, critical_steering_angle_right=right,
@@ -578,7 +619,9 @@ def _structure(region: Region, t: _Tables, opt: AssessOptions, d, v, v_eff, root
                 critical_speed_upper=crit_upper, speed_margin=speed_margin, in_basin=in_basin,
                 basin_distance=bdist, basin_depth=bdepth, in_subcritical_region=in_band,
                 equilibrium_sideslip_angle=eq.b_eq, equilibrium_yaw_rate=eq.r_ref * root,
-                eigenvalues_real=ev_re, eigenvalues_imag=ev_im, scalar=missing)
+                eigenvalues_real=ev_re, eigenvalues_imag=ev_im,
+                lateral_acceleration_margin=grip.margin, limit_kind=kind,
+                saturating_axle=grip.axle, scalar=missing)
 
 
 def _speed_limits(region: Region, t: _Tables, d_abs, v_eff, a_eq, fast):
@@ -629,19 +672,24 @@ def _in_band(t: _Tables, d_abs, v_eff):
 
 
 def _decide(region: Region, opt: AssessOptions, d, left, right, steer_margin, speed_margin,
-            in_basin, bdist, bdepth, in_band, rows) -> tuple[NDArray[np.int8], NDArray]:
-    """Level and reason of the elements ``rows``: the scalar rule (``decision_flags``) on
-    arrays, its reasons worded by the same functions."""
+            in_basin, bdist, bdepth, in_band, rows, grip: GripState
+            ) -> tuple[NDArray[np.int8], NDArray, NDArray[np.int8]]:
+    """Level, reason and limit kind of the elements ``rows``: the scalar rule
+    (``decision_flags``, ``limit_kind``) on arrays, its reasons worded by the same functions."""
     n = d.size
     level = np.zeros(n, np.int8)
     reason = np.empty(n, object)
     note = "" if region.has_basins else NO_BASIN_NOTE
     steer_ref = np.where(left - d <= d - right, np.abs(left), np.abs(right))
+    steer_abs = np.abs(d)
     f = decision_flags(opt, region.has_basins, in_basin, in_band, steer_margin, steer_ref,
-                       speed_margin, bdist, bdepth)
+                       speed_margin, bdist, bdepth, steer_abs, grip)
+    kind = np.where(f.outside, LimitKind.SPIN, np.where(
+        grip.kind == LimitKind.PLOUGH, LimitKind.PLOUGH,
+        np.where(steer_ref < np.inf, LimitKind.SPIN, LimitKind.NONE))).astype(np.int8)
     unstable = rows & f.outside
     band = rows & f.subcritical
-    low = rows & ~unstable & ~band & (f.low_steering | f.low_speed | f.low_basin)
+    low = rows & ~unstable & ~band & (f.low_steering | f.low_speed | f.low_basin | f.low_grip)
     stable = rows & ~unstable & ~band & ~low
     level[unstable] = Level.UNSTABLE
     level[band] = Level.SUBCRITICAL
@@ -652,10 +700,13 @@ def _decide(region: Region, opt: AssessOptions, d, left, right, steer_margin, sp
     reason[band] = REASON_SUBCRITICAL + note
     reason[stable] = REASON_STABLE + note
     for i in np.flatnonzero(low):  # the reason quotes the margins
+        gi = GripState(grip.limit[i], grip.margin[i], grip.peak_steering_angle[i],
+                       grip.kind[i], grip.axle[i])
         reason[i] = low_margin_reason(bool(f.low_steering[i]), bool(f.low_speed[i]),
                                       bool(f.low_basin[i]), steer_margin[i], steer_ref[i],
-                                      speed_margin[i], bdist[i], bdepth[i], note)
-    return level, reason
+                                      speed_margin[i], bdist[i], bdepth[i], note,
+                                      bool(f.low_grip[i]), steer_abs[i], gi)
+    return level, reason, kind
 
 
 # ---------------------------------------------------------------------------------------------

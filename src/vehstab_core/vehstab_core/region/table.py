@@ -10,6 +10,8 @@ Contents (all on the reference road; friction enters through V_eff = V_x sqrt(mu
   equilibrium's rear slip angle along the segment; on ``columns`` steering angles (delta >= 0, the
   model is odd-symmetric) the stable segments in V_eff likewise;
 * the subcritical band (between the Hopf curve and the curve where its unstable cycle ends);
+* on every row, the grip limit of the stable branch through delta = 0 (largest steady a_y, the
+  steering angle of its peak, plough or spin, the axle saturating first: region/grip.py);
 * on a (delta, V_eff) grid, the stable equilibria and a radial basin shape around each, in the
   scaled state (beta, L r / V_x) [rad, rad], invariant under the friction scaling.
 
@@ -35,6 +37,7 @@ from ..model.params import ModelParams, RegionRange, parse_model_section
 from ..model.roots import StateBox
 from .basin_table import BasinTable
 from .file import read_region_file, write_region_file
+from .grip import GripTable
 from .prediction import FoldTable
 
 __all__ = ["RegionGrid", "Region", "load_region", "region_from_computation", "Segment"]
@@ -204,6 +207,8 @@ class Region:
             self.basin_speed = a["basin_speed"].tolist()
             # Prediction data (absent from files computed before it existed: NaN times).
             self.folds = FoldTable(a, self.vpieces) if "vpiece_fold" in a else None
+            # Grip limits per row (absent from older files: NaN / NONE).
+            self.grip = GripTable(a, self.rows.at)
             self.loss_bound = float(self.header.get("loss_of_control_sideslip_angle",
                                                     LOSS_OF_CONTROL_SIDESLIP_ANGLE))
             box = StateBox()
