@@ -13,7 +13,9 @@ from scipy.optimize import fsolve
 from vehstab_core.analysis.fold_normal_form import (bottleneck_time, fold_exit_time,
                                                     fold_normal_form)
 from vehstab_core.model.escape import time_to_sideslip_bound
+from vehstab_core.errors import ConfigError
 from vehstab_core.model.loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
+from vehstab_core.model.params import model_hash, parse_model_section
 from vehstab_core.model.planar import PlanarField
 from vehstab_core.model.reduction import reduced_jet_scalar, state_from_alpha_r_scalar
 from vehstab_core.model.roots import reference_equilibria
@@ -159,3 +161,27 @@ def test_predictive_rule(tiny_region):
     late = assess(tiny_region, d, 20.0, b, r, 0.3, options=far)
     assert late.level is Level.LOW_MARGIN and "beyond the" in late.reason
     assert assess(tiny_region, d, 20.0, b, r, 0.3).level is Level.UNSTABLE
+
+
+def test_loss_bound_is_a_preset_key(default_params):
+    """model.region.loss_of_control_sideslip_angle: default 0.3 (hash unchanged), another value
+    changes the hash, reaches the region header and shortens the predicted time."""
+    section = default_params.to_dict()
+    assert model_hash(parse_model_section(section)) == model_hash(default_params)
+    section["region"] = {"loss_of_control_sideslip_angle": 0.15}
+    tight = parse_model_section(section)
+    assert tight.region.loss_of_control_sideslip_angle == 0.15
+    assert model_hash(tight) != model_hash(default_params)
+    for bad in (0.0, -0.1, 2.0):
+        section["region"] = {"loss_of_control_sideslip_angle": bad}
+        with pytest.raises(ConfigError, match="loss_of_control_sideslip_angle"):
+            parse_model_section(section)
+    grid = RegionGrid(speed_min=15.0, speed_max=30.0, rows=5, columns=5, basins=False,
+                      band_speeds=4, curve_step=0.02)
+    region = region_from_computation(precompute_region(tight, grid, workers=1))
+    assert region.header["loss_of_control_sideslip_angle"] == 0.15 and region.loss_bound == 0.15
+    wide = region_from_computation(precompute_region(default_params, grid, workers=1))
+    d, b, r = _past_fold_case(wide, 20.0, 0.3, 0.002)
+    t_wide = assess(wide, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
+    t_tight = assess(region, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
+    assert 0.0 < t_tight < t_wide < math.inf

@@ -1,8 +1,10 @@
 """The one definition of loss of control: the sideslip bound.
 
-The prediction (:mod:`vehstab_core.region.prediction`), the region files (their header key
-``loss_of_control_sideslip_angle``) and the evaluation (:mod:`vehstab_core.sim.evaluation`) all read
-it from here.
+Its default: a preset may set another with ``model.region.loss_of_control_sideslip_angle``
+(:class:`~vehstab_core.model.params.RegionRange`; part of the model hash only when it differs
+from this). The precompute writes the preset's value to the region file's header (key
+``loss_of_control_sideslip_angle``), the prediction (:mod:`vehstab_core.region.prediction`) reads
+it from there, and the evaluation (:mod:`vehstab_core.sim.evaluation`) takes it as its ``bound``.
 """
 
 from __future__ import annotations

@@ -32,6 +32,7 @@ from typing import Any, Mapping
 import yaml
 
 from ..errors import ConfigError, PresetNameWarning
+from .loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
 
 __all__ = [
     "Vehicle",
@@ -116,6 +117,9 @@ class RegionRange:
     """Spacing of the basin grid in |delta| [rad]."""
     basin_speeds: int = 40
     """Speeds (geometric) of the basin grid."""
+    loss_of_control_sideslip_angle: float = LOSS_OF_CONTROL_SIDESLIP_ANGLE
+    """|beta| [rad] beyond which the car has lost control (model/loss.py, 0.3): written to the
+    region file's header, read from there by the prediction (time_to_loss_s)."""
 
 
 @dataclass(frozen=True)
@@ -190,6 +194,7 @@ _REGION_CHECKS: list[tuple[str, Any, str]] = [
     ("columns", lambda v: v >= 3, ">= 3"),
     ("basin_steering_step", lambda v: v > 0, "> 0"),
     ("basin_speeds", lambda v: v >= 2, ">= 2"),
+    ("loss_of_control_sideslip_angle", lambda v: 0 < v < math.pi / 2, "in (0, pi/2)"),
 ]
 
 

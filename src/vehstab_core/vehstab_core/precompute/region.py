@@ -21,7 +21,6 @@ from ..analysis.boundary import StabilityBoundary, stability_boundary
 from ..analysis.branches import Parameter, StableSegment, bifurcation_diagram, stable_segments
 from ..analysis.limits import GripLimit, GripLimitKind, Side, grip_limit
 from ..model.axle import Axle
-from ..model.loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
 from ..model.params import ModelParams, model_hash
 from ..numerics.continuation import ContinuationOptions
 from ..phaseplane.basins import BasinOptions
@@ -280,14 +279,15 @@ def precompute_region(params: ModelParams, grid: RegionGrid = RegionGrid(),
     arrays.update(_grip_arrays([grip for _, grip in row_out]))
     arrays.update(_band_and_basin_arrays(band_obj, bd, bv, basin_nodes, grid.basin_angles))
     say(0.99, "region: fold normal forms")
+    bound = params.region.loss_of_control_sideslip_angle
     arrays["vpiece_fold"] = fold_piece_table(ref, curves.vpieces, curves.valpha, curves.vtypes,
-                                             LOSS_OF_CONTROL_SIDESLIP_ANGLE)
+                                             bound)
     say(1.0, "region: done")
     header = {"model_hash": model_hash(params), "model": params.to_dict(),
               "grid": asdict(grid), "codim2_points": [p.to_dict() for p in boundary.points],
               "boundary_message": boundary.message,
               "basin_max_scaled_yaw_rate": BasinOptions().max_scaled_yaw_rate,
-              "loss_of_control_sideslip_angle": LOSS_OF_CONTROL_SIDESLIP_ANGLE}
+              "loss_of_control_sideslip_angle": bound}
     return {"header": header, "arrays": arrays}
 
 

@@ -49,7 +49,8 @@ from .table import Region
 
 __all__ = ["Level", "WarningRule", "AssessOptions", "Assessment", "assess", "steering_reference",
            "StabilityMonitor", "DecisionFlags", "decision_flags", "outside_reason",
-           "low_margin_reason", "not_applicable_reason", "NO_BASIN_NOTE", "REASON_SUBCRITICAL",
+           "low_margin_reason", "plough_reason", "GripState", "grip_state", "limit_kind",
+           "not_applicable_reason", "NO_BASIN_NOTE", "REASON_SUBCRITICAL",
            "REASON_STABLE", "REASON_NO_EQUILIBRIUM", "REASON_EDGE_OF_SEGMENT"]
 
 INF = math.inf
