@@ -25,15 +25,18 @@ def time_to_sideslip_bound(field: PlanarField, beta: float, r: float, bound: flo
     +inf if not reached within ``t_max`` [s] (the state converges or lingers: under held inputs
     that is no loss within the horizon), or once the state is within ``settle`` = (beta*,
     r*, radius) of a stable equilibrium (|beta - beta*| + |r - r*| L / V < radius, scaled
-    state). The step is at most ``step`` and at most 1 / |tr J| at the start (RK4's stability
-    limit for the fast eigenvalue, large at low speed). The crossing is located by linear
+    state). The step is at most ``step`` and at most 2 / |tr J| at the start: for two real
+    eigenvalues of one sign |tr J| bounds the fast one, and RK4 is stable for |h lambda| up to
+    2.78 (the fast mode decays; its accuracy does not matter). A focus's |lambda| = sqrt(det J)
+    is not bounded by it: there the caller's ``step`` must be small enough (bench/time_to_loss.py
+    checks the online step against a 1 ms one). The crossing is located by linear
     interpolation within the step. 0 if already at or beyond the bound.
     """
     if abs(beta) >= bound:
         return 0.0
     f = field
     div = abs(f.with_divergence(beta, r)[2])
-    h, t = (min(step, 1.0 / div) if div > 0 else step), 0.0
+    h, t = (min(step, 2.0 / div) if div > 0 else step), 0.0
     psi = f.psi_per_r
     while t < t_max:
         if settle is not None and abs(beta - settle[0]) + psi * abs(r - settle[1]) < settle[2]:

@@ -44,9 +44,11 @@ NORMAL_FORM_MAX_TRANSVERSE = 0.02
 """Largest distance of the state from the centre direction through the fold state [rad, scaled
 state]: further away (e.g. spiralling about the unstable focus past a Hopf point) the fold's
 ghost does not govern the motion."""
-INTEGRATION_STEP = 0.05
-"""Largest step of the online integration [s, reference road] (RK4; against a 1 ms step the
-times agree to 1e-4 relative in bench/time_to_loss.py)."""
+INTEGRATION_STEP = 0.2
+"""Largest step of the online integration [s, reference road] (RK4, at most 2 / |tr J| at the
+start). Against the 1 ms truth of bench/time_to_loss.py the integrated families err by 0.2-0.3 %
+median, 0.5-1.2 % p90 (0.01-0.03 % with the former 0.05 s step, 0.2 s costs a quarter of the
+steps; 0.4 s erred 4-8 % p90)."""
 SETTLE_RADIUS = 2e-3
 """A state this close to the stable equilibrium [rad, scaled state] converges (+inf)."""
 
