@@ -9,14 +9,16 @@ import pytest
 
 from batch_inputs import batch_inputs
 from region_fixtures import region_for
-from vehstab_core.region.assess import AssessOptions, Level, StabilityMonitor, assess
+from vehstab_core.region.assess import (AssessOptions, Level, StabilityMonitor, WarningRule,
+                                        assess)
 from vehstab_core.region.batch import assess_batch
 from vehstab_core.region.series import StateSeries, run_monitor, stale_checks
 
 FLOATS = ("critical_steering_angle_left", "critical_steering_angle_right", "steering_margin",
           "critical_speed_lower", "critical_speed_upper", "speed_margin", "basin_distance",
           "basin_depth", "equilibrium_sideslip_angle", "equilibrium_yaw_rate",
-          "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin")
+          "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin",
+          "time_to_loss_s")
 EXACT = ("level", "reason", "boundary_type_left", "boundary_type_right", "boundary_type_lower",
          "boundary_type_upper", "in_basin", "in_subcritical_region", "limit_kind",
          "saturating_axle")
@@ -62,6 +64,21 @@ def test_batch_equals_scalar_on_random_inputs_with_basins(basin_region):
     assert {Level.STABLE, Level.LOW_MARGIN, Level.UNSTABLE, Level.INVALID,
             Level.NOT_APPLICABLE} <= levels
     assert batch.scalar_share < 0.2
+
+
+@pytest.mark.parametrize("options", [
+    AssessOptions(predict=True),
+    AssessOptions(warning_rule=WarningRule.PREDICTIVE, prediction_horizon=1.0)])
+def test_batch_time_to_loss_equals_scalar(basin_region, options):
+    """time_to_loss_s and the PREDICTIVE rule: the batch equals the scalar (the region files
+    written before the prediction give NaN on both sides)."""
+    batch, bad = _differences(basin_region, batch_inputs(400, seed=15), options)
+    assert bad == []
+    t = batch.time_to_loss_s
+    if basin_region.folds is not None:
+        assert np.isfinite(t).any() and np.isinf(t).any()
+    if options.warning_rule is WarningRule.PREDICTIVE and basin_region.folds is not None:
+        assert any("beyond the 1 s horizon" in s for s in batch.reason)
 
 
 def test_batch_equals_scalar_without_basins(plain_region):

@@ -262,9 +262,14 @@ def _predictive_level(a: Assessment, horizon: float) -> Assessment:
     t = a.time_to_loss_s
     if a.level is not Level.UNSTABLE or math.isnan(t) or t <= horizon:
         return a
+    return replace(a, level=Level.LOW_MARGIN, reason=a.reason + predictive_suffix(t, horizon))
+
+
+def predictive_suffix(t: float, horizon: float) -> str:
+    """What the PREDICTIVE rule appends to the reason of a static UNSTABLE it calls LOW_MARGIN
+    (time to loss ``t`` beyond ``horizon`` [s])."""
     when = "no loss predicted" if math.isinf(t) else f"loss predicted in {t:.2f} s"
-    return replace(a, level=Level.LOW_MARGIN,
-                   reason=f"{a.reason}; {when}, beyond the {horizon:g} s horizon")
+    return f"; {when}, beyond the {horizon:g} s horizon"
 
 
 def steering_reference(left: float, right: float, steering_angle: float) -> float:

@@ -35,8 +35,9 @@ from ..model.reduction import reduced_jet, reduced_point
 from ..model.single_track import _NP, _jet, tyre_peak_force
 from .assess import (NO_BASIN_NOTE, REASON_NO_EQUILIBRIUM, REASON_STABLE, REASON_SUBCRITICAL,
                      AssessOptions, Assessment, GripState, Level, _SEVERITY, _assess_one,
-                     assess, decision_flags, low_margin_reason, not_applicable_reason,
-                     outside_reason)
+                     _basin_time_to_loss, _past_boundary_time_to_loss, _predicting, _row_segments,
+                     WarningRule, assess, decision_flags, low_margin_reason,
+                     not_applicable_reason, outside_reason, predictive_suffix)
 from .grip import LimitKind
 from .table import Region
 
@@ -48,7 +49,8 @@ _CHUNK = 4096
 _FLOATS = ("critical_steering_angle_left", "critical_steering_angle_right", "steering_margin",
            "critical_speed_lower", "critical_speed_upper", "speed_margin", "basin_distance",
            "basin_depth", "equilibrium_sideslip_angle", "equilibrium_yaw_rate",
-           "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin")
+           "front_utilisation", "rear_utilisation", "mu_used", "lateral_acceleration_margin",
+           "time_to_loss_s")
 _INTS = ("boundary_type_left", "boundary_type_right", "boundary_type_lower",
          "boundary_type_upper", "limit_kind", "saturating_axle")
 _BOOLS = ("in_basin", "in_subcritical_region")
@@ -86,6 +88,8 @@ class BatchAssessment:
     rear_utilisation: Array
     mu_used: Array
     lateral_acceleration_margin: Array
+    time_to_loss_s: Array
+    """As :attr:`Assessment.time_to_loss_s` [s] (NaN unless the options predict)."""
     limit_kind: NDArray[np.int8]
     """:class:`LimitKind` values."""
     saturating_axle: NDArray[np.int8]
@@ -477,7 +481,34 @@ def _evaluate(region: Region, opt: AssessOptions, d, v, beta, r, mu, ev: _Out, s
     for i in np.flatnonzero(slow):
         ev.put(int(idx[i]), _assess_one(region, float(d[i]), float(v[i]), float(beta[i]),
                                         float(r[i]), float(mu[i]), opt))
+    if _predicting(opt):
+        _time_to_loss(region, opt, ev, idx, d, v_eff, beta, r / root, root, eq, done, eq.noeq)
     return int(slow.sum()), early
+
+
+def _time_to_loss(region: Region, opt: AssessOptions, ev: _Out, idx, d, v_eff, beta, r_ref,
+                  root, eq: _Eq, with_eq, no_eq) -> None:
+    """``time_to_loss_s`` of the array-path rows (the scalar rows have theirs), by the scalar
+    functions element by element (the prediction's integrations are scalar code), then the
+    PREDICTIVE rule on every row."""
+    for i in np.flatnonzero(with_eq):
+        j = int(idx[i])
+        t = _basin_time_to_loss(region, opt, bool(ev.in_basin[j]), float(d[i]),
+                                float(v_eff[i]), float(beta[i]), float(r_ref[i]),
+                                (float(eq.b_eq[i]), float(eq.r_ref[i])))
+        ev.time_to_loss_s[j] = t / float(root[i])
+    for i in np.flatnonzero(no_eq):
+        di, vi = float(d[i]), float(v_eff[i])
+        t = _past_boundary_time_to_loss(region, _row_segments(region, di, vi), di, vi,
+                                        float(beta[i]), float(r_ref[i]))
+        ev.time_to_loss_s[int(idx[i])] = t / float(root[i])
+    if opt.warning_rule is not WarningRule.PREDICTIVE:
+        return
+    t, h = ev.time_to_loss_s[idx], opt.prediction_horizon
+    for k in np.flatnonzero((ev.level[idx] == Level.UNSTABLE) & ~np.isnan(t) & (t > h)):
+        j = int(idx[k])
+        ev.level[j] = Level.LOW_MARGIN
+        ev.reason[j] = ev.reason[j] + predictive_suffix(float(t[k]), h)
 
 
 def _not_applicable(g, ev: _Out, idx, v, v_eff, d, low, high, wide) -> None:
