@@ -2,6 +2,7 @@
 """Predicted time to loss of control against brute-force simulation: bench/results/time_to_loss.json.
 
     python3 bench/time_to_loss.py --region REGION.vsr [--cases 60] [--figure docs/img/time_to_loss.png]
+                                  [--cost 1000]
 
 For seeded random states and inputs that are not table nodes, in five families -- just past a
 fold (state near the vanished equilibrium), past the Hopf point (no stable equilibrium, unstable
@@ -12,6 +13,13 @@ compares ``assess(...).time_to_loss_s`` with the time the model itself takes to 
 error |pred - sim| / sim where the simulated time is in [0.2, 5] s (median, 90th percentile, per
 family and overall), the share of cases that took the normal form (the rest integrated), and
 the counts of disagreements about whether loss happens at all. Nothing asserts on them.
+
+``--cost N``: the cost of the prediction, side by side in one run: N inputs of
+bench/region.py's mix (10 % invalid, 10 % outside the table, the rest anywhere in |delta| <= 0.3
+rad, 5-50 m/s), each assessed with ``AssessOptions(predict=True)`` and without, interleaved
+over 5 rounds; per input the fastest of its rounds (what the code costs, not the machine's
+load at that instant), then the ratio of the sums (``cost.mean_ratio``) and of the medians.
+The plain means of all rounds are kept too (``cost.mean_ratio_all_rounds``).
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -27,6 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 import importlib  # noqa: E402
+import time  # noqa: E402
 from vehstab_core.model.escape import time_to_sideslip_bound  # noqa: E402
 from vehstab_core.model.planar import PlanarField  # noqa: E402
 from vehstab_core.region.assess import AssessOptions, assess  # noqa: E402
@@ -154,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=14)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "time_to_loss.json"))
     ap.add_argument("--figure", default=str(ROOT / "docs" / "img" / "time_to_loss.png"))
+    ap.add_argument("--cost", type=int, default=0, help="also time N assessments with and "
+                    "without the prediction")
     args = ap.parse_args(argv)
     region = load_region(args.region)
     if region.folds is None:
@@ -187,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{fam['normal_form_only']['median_relative_error']:.3f}, p90 "
               f"{fam['normal_form_only']['p90_relative_error']:.3f})")
     result["overall"] = _score(all_p, all_s)
+    if args.cost:
+        result["cost"] = _cost(region, args.cost, args.seed)
     o = result["overall"]
     print(f"overall: median {o['median_relative_error']:.3f}, p90 {o['p90_relative_error']:.3f} "
           f"over {o['in_window']} cases in [0.2, 5] s")
@@ -195,6 +209,38 @@ def main(argv: list[str] | None = None) -> int:
     _figure(plot, args.figure)
     print(f"wrote {args.out} and {args.figure}")
     return 0
+
+
+def _cost(region, n: int, seed: int, rounds: int = 5) -> dict:
+    """assess with / without the prediction on the same inputs, interleaved (see the docstring)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from region import _inputs  # noqa: E402  (bench/region.py's input mix)
+    inputs = _inputs(region, n, np.random.default_rng(seed))
+    clock = time.perf_counter_ns
+    times = {True: np.empty((rounds, n)), False: np.empty((rounds, n))}
+    options = {True: PREDICT, False: AssessOptions()}
+    for x in inputs[:300]:  # warm-up: lazily rebuilt basin shapes
+        assess(region, *x, options=PREDICT)
+    for k in range(rounds):
+        for on in ((False, True) if k % 2 == 0 else (True, False)):
+            opt, row = options[on], times[on][k]
+            for i, x in enumerate(inputs):
+                t0 = clock()
+                assess(region, *x, options=opt)
+                row[i] = clock() - t0
+    best_on, best_off = times[True].min(axis=0), times[False].min(axis=0)
+    out = {"inputs": n, "rounds": rounds,
+           "mean_ratio": float(best_on.sum() / best_off.sum()),
+           "median_ratio": float(np.median(best_on) / np.median(best_off)),
+           "mean_ratio_all_rounds": float(times[True].mean() / times[False].mean()),
+           "mean_us_with": float(best_on.mean() / 1e3),
+           "mean_us_without": float(best_off.mean() / 1e3),
+           "load_average": list(os.getloadavg())}
+    print(f"cost: with prediction {out['mean_us_with']:.1f} us, without "
+          f"{out['mean_us_without']:.1f} us per assessment: x{out['mean_ratio']:.2f} (median "
+          f"x{out['median_ratio']:.2f}; all rounds x{out['mean_ratio_all_rounds']:.2f}; load "
+          f"{out['load_average'][0]:.1f})")
+    return out
 
 
 def _figure(plot: dict, path: str) -> None:
