@@ -17,8 +17,8 @@ the counts of disagreements about whether loss happens at all. Nothing asserts o
 ``--cost N``: the cost of the prediction, side by side in one run: N inputs of
 bench/region.py's mix (10 % invalid, 10 % outside the table, the rest anywhere in |delta| <= 0.3
 rad, 5-50 m/s), each assessed with ``AssessOptions(predict=True)`` and without, interleaved
-over 5 rounds; per input the fastest of its rounds (what the code costs, not the machine's
-load at that instant), then the ratio of the sums (``cost.mean_ratio``) and of the medians.
+over 5 rounds, timed in process CPU time; per input the fastest of its rounds (what the code
+costs, not the machine's load at that instant), then the ratio of the sums (``cost.mean_ratio``) and of the medians.
 The plain means of all rounds are kept too (``cost.mean_ratio_all_rounds``).
 """
 
@@ -56,6 +56,17 @@ def _counting(*args, **kwargs):
 
 
 assess_module.integrated_time_to_loss = _counting
+prediction_module = importlib.import_module("vehstab_core.region.prediction")
+_table_at = prediction_module.EscapeTable.at
+
+
+def _counting_table(self, *args):
+    t = _table_at(self, *args)
+    _calls["table"] = _calls.get("table", 0) + (t is not None)
+    return t
+
+
+prediction_module.EscapeTable.at = _counting_table
 
 
 def _truth(region, d, v, mu, b, r) -> float:
@@ -178,14 +189,19 @@ def main(argv: list[str] | None = None) -> int:
     result, all_p, all_s, plot = {"region": Path(args.region).name, "families": {}}, [], [], {}
     for name, make in families.items():
         cases = make(region, rng, args.cases)
-        preds, normal_form = [], []
+        preds, normal_form, table = [], [], []
         for d, v, mu, b, r in cases:
-            before = _calls["integrated"]
+            before, before_table = _calls["integrated"], _calls.get("table", 0)
             preds.append(assess(region, d, v, b, r, mu, options=PREDICT).time_to_loss_s)
-            normal_form.append(_calls["integrated"] == before and math.isfinite(preds[-1]))
+            table.append(_calls.get("table", 0) > before_table)
+            normal_form.append(_calls["integrated"] == before and not table[-1]
+                               and math.isfinite(preds[-1]))
         sims = [_truth(region, *c) for c in cases]
         fam = _score(preds, sims)
         fam["share_normal_form"] = float(np.mean(normal_form)) if cases else math.nan
+        fam["share_table"] = float(np.mean(table)) if cases else math.nan
+        tb = np.asarray(table, dtype=bool)
+        fam["table_only"] = _score(np.asarray(preds)[tb], np.asarray(sims)[tb])
         nf = np.asarray(normal_form, dtype=bool)
         fam["normal_form_only"] = _score(np.asarray(preds)[nf], np.asarray(sims)[nf])
         result["families"][name] = fam
@@ -194,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         plot[name] = (sims, preds)
         print(f"{name:17s} n {fam['cases']:3d} in [0.2,5] s {fam['in_window']:3d}  median "
               f"{fam['median_relative_error']:.3f}  p90 {fam['p90_relative_error']:.3f}  "
-              f"normal form {fam['share_normal_form']:.0%}  missed {fam['predicted_no_loss_but_lost_in_window']}"
+              f"normal form {fam['share_normal_form']:.0%}  table {fam['share_table']:.0%}  missed {fam['predicted_no_loss_but_lost_in_window']}"
               f"  false {fam['predicted_loss_but_no_loss']}  (normal-form cases: median "
               f"{fam['normal_form_only']['median_relative_error']:.3f}, p90 "
               f"{fam['normal_form_only']['p90_relative_error']:.3f})")
@@ -216,7 +232,7 @@ def _cost(region, n: int, seed: int, rounds: int = 5) -> dict:
     sys.path.insert(0, str(ROOT / "bench"))
     from region import _inputs  # noqa: E402  (bench/region.py's input mix)
     inputs = _inputs(region, n, np.random.default_rng(seed))
-    clock = time.perf_counter_ns
+    clock = time.process_time_ns  # CPU time of this process: the load of other processes drops out
     times = {True: np.empty((rounds, n)), False: np.empty((rounds, n))}
     options = {True: PREDICT, False: AssessOptions()}
     for x in inputs[:300]:  # warm-up: lazily rebuilt basin shapes

@@ -1,4 +1,4 @@
-"""The plough / grip margin: tabulated by the limits function, warned before a plough, batch = scalar."""
+"""Grip margin (plough): stored by the limits function, warned before a plough, batch = scalar."""
 
 from __future__ import annotations
 

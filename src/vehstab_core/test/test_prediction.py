@@ -20,9 +20,10 @@ from vehstab_core.model.planar import PlanarField
 from vehstab_core.model.reduction import reduced_jet_scalar, state_from_alpha_r_scalar
 from vehstab_core.model.roots import reference_equilibria
 from vehstab_core.model.single_track import rhs
+from vehstab_core.precompute.prediction import escape_table
 from vehstab_core.precompute.region import precompute_region
 from vehstab_core.region.assess import AssessOptions, Level, WarningRule, assess
-from vehstab_core.region.prediction import fold_time_to_loss
+from vehstab_core.region.prediction import EscapeTable, fold_time_to_loss
 from vehstab_core.region.table import Region, RegionGrid, load_region, region_from_computation
 
 
@@ -185,3 +186,29 @@ def test_loss_bound_is_a_preset_key(default_params):
     t_wide = assess(wide, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
     t_tight = assess(region, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
     assert 0.0 < t_tight < t_wide < math.inf
+
+
+def test_escape_table_against_simulation(default_params):
+    """The escape table (the lookup that replaces the online integration where its 16 nodes
+    agree) against the model integrated at 1 ms, at off-node inputs and states past the Hopf
+    point (no stable equilibrium, 20-24 m/s, delta 0.06-0.11 rad, mu = mu_ref)."""
+    bound = LOSS_OF_CONTROL_SIDESLIP_ANGLE
+    table = EscapeTable(escape_table(default_params, 0.12, 0.01, 3, 18.0, 26.0, bound))
+    rng = np.random.default_rng(5)
+    L = default_params.vehicle.wheelbase
+    errors, answered = [], 0
+    for _ in range(24):
+        d, v = rng.uniform(0.06, 0.11), rng.uniform(20.0, 24.0)
+        b, r = rng.normal(0.0, 0.04), rng.normal(0.0, 0.1)
+        t = table.at(d, v, b, L * r / v)
+        assert t == table.at(-d, v, -b, -L * r / v)  # odd symmetry
+        if t is None or not math.isfinite(t):
+            continue
+        answered += 1
+        sim = time_to_sideslip_bound(PlanarField(default_params, d, v), b, r, bound, 12.0,
+                                     0.001)
+        if 0.2 <= sim <= 5.0:
+            errors.append(abs(t - sim) / sim)
+    assert answered >= 18 and len(errors) >= 12
+    assert np.median(errors) < 0.15 and np.percentile(errors, 90) < 0.3
+    assert table.at(0.2, 22.0, 0.0, 0.0) is None  # outside its steering range

@@ -28,7 +28,7 @@ from ..phaseplane.cycles import subcritical_band
 from ..region.grip import LimitKind
 from ..region.table import RegionGrid
 from .basin_grid import NodeShape, node_basins, pack_nodes
-from .prediction import fold_piece_table
+from .prediction import ESCAPE_SPEEDS, ESCAPE_STEERING_STEP, escape_table, fold_piece_table
 
 __all__ = ["precompute_region"]
 
@@ -282,6 +282,11 @@ def precompute_region(params: ModelParams, grid: RegionGrid = RegionGrid(),
     bound = params.region.loss_of_control_sideslip_angle
     arrays["vpiece_fold"] = fold_piece_table(ref, curves.vpieces, curves.valpha, curves.vtypes,
                                              bound)
+    if grid.basins:  # the escape table is costly offline data like the basins (~30 CPU-s)
+        say(0.995, "region: escape table")
+        arrays.update(escape_table(
+            ref, grid.max_steering_angle, max(grid.basin_steering_step, ESCAPE_STEERING_STEP),
+            min(grid.basin_speeds, ESCAPE_SPEEDS), grid.speed_min, grid.speed_max, bound))
     say(1.0, "region: done")
     header = {"model_hash": model_hash(params), "model": params.to_dict(),
               "grid": asdict(grid), "codim2_points": [p.to_dict() for p in boundary.points],

@@ -687,7 +687,7 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
                                      veh.wheelbase * eq.yaw_rate_ref / v_eff,
                                      0.0 if in_band else opt.basin_edge_margin)
     ev_re, ev_im = _eigenvalues(eq.trace, eq.det, root)
-    ttl = _basin_time_to_loss(region, opt, in_basin, d, v_eff, beta, r / root,
+    ttl = _basin_time_to_loss(region, opt, in_basin, in_band, d, v_eff, beta, r / root,
                               (eq.sideslip_angle, eq.yaw_rate_ref)) / root
     grip = grip_state(region, v_eff, v, r, mu / p.road.mu_ref)
     common = dict(
@@ -704,15 +704,28 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
     return _classify(region, opt, d, common, grip)
 
 
-def _basin_time_to_loss(region: Region, opt: AssessOptions, in_basin: bool, d: float,
-                        v_eff: float, beta: float, r_ref: float,
+def _basin_time_to_loss(region: Region, opt: AssessOptions, in_basin: bool, in_band: bool,
+                        d: float, v_eff: float, beta: float, r_ref: float,
                         equilibrium: tuple[float, float]) -> float:
-    """Reference-road time to loss with a stable equilibrium: inf inside its basin, else by
-    integration; NaN without basin data or prediction data."""
+    """Reference-road time to loss with a stable equilibrium: inf inside its basin, else from
+    the escape table (not in the subcritical band: 36 % p90 there in bench/time_to_loss.py) or
+    by integration; NaN without basin data or prediction data."""
     if not _predicting(opt) or not region.has_basins or region.folds is None:
         return NAN
     if in_basin:
         return INF
+    return _escape_time(region, d, v_eff, beta, r_ref, equilibrium, not in_band)
+
+
+def _escape_time(region: Region, d: float, v_eff: float, beta: float, r_ref: float,
+                 equilibrium: tuple[float, float] | None, table: bool = True) -> float:
+    """The escape table's time where it answers (region/prediction.py), else the integration.
+    With a stable equilibrium (``equilibrium`` given) the table's +inf is not taken: its
+    nodes may lie in the basin the state is outside of."""
+    if table and region.escape is not None:
+        t = region.escape.at(d, v_eff, beta, region.params.vehicle.wheelbase * r_ref / v_eff)
+        if t is not None and (equilibrium is None or t < INF):
+            return t
     return integrated_time_to_loss(region.params, d, v_eff, beta, r_ref, region.loss_bound,
                                    equilibrium)
 
@@ -739,7 +752,8 @@ def _past_boundary_time_to_loss(region: Region, segs: list[_SegmentAt], d: float
 
     Past a fold, its normal form where it holds (region/prediction.py); else (past a Hopf
     point too: the linear escape from the focus measured 290 % median error, docs/prediction.md)
-    an integration of the model under the held inputs.
+    the escape table where it answers, and an integration of the model under the held inputs
+    where it does not.
     """
     if region.folds is None:
         return NAN
@@ -753,7 +767,7 @@ def _past_boundary_time_to_loss(region: Region, segs: list[_SegmentAt], d: float
             t = _fold_time(region, s.piece_high if high else s.piece_low, d, v_eff, beta, r_ref)
     if t is not None:
         return t
-    return integrated_time_to_loss(region.params, d, v_eff, beta, r_ref, region.loss_bound)
+    return _escape_time(region, d, v_eff, beta, r_ref, None)
 
 
 def _fold_time(region: Region, piece: int, d: float, v_eff: float, beta: float,

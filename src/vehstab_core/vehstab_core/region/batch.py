@@ -493,7 +493,8 @@ def _time_to_loss(region: Region, opt: AssessOptions, ev: _Out, idx, d, v_eff, b
     PREDICTIVE rule on every row."""
     for i in np.flatnonzero(with_eq):
         j = int(idx[i])
-        t = _basin_time_to_loss(region, opt, bool(ev.in_basin[j]), float(d[i]),
+        t = _basin_time_to_loss(region, opt, bool(ev.in_basin[j]),
+                                bool(ev.in_subcritical_region[j]), float(d[i]),
                                 float(v_eff[i]), float(beta[i]), float(r_ref[i]),
                                 (float(eq.b_eq[i]), float(eq.r_ref[i])))
         ev.time_to_loss_s[j] = t / float(root[i])

@@ -32,7 +32,7 @@ from bisect import bisect_right
 from ..model.escape import time_to_sideslip_bound
 from ..model.planar import PlanarField
 
-__all__ = ["FoldTable", "MAX_PREDICTION_TIME", "NORMAL_FORM_MAX_COORDINATE",
+__all__ = ["FoldTable", "EscapeTable", "MAX_PREDICTION_TIME", "NORMAL_FORM_MAX_COORDINATE",
            "NORMAL_FORM_MAX_TRANSVERSE", "fold_time_to_loss", "integrated_time_to_loss"]
 
 MAX_PREDICTION_TIME = 6.0
@@ -72,6 +72,60 @@ class FoldTable:
         lo, hi = self.rows[piece][k], self.rows[piece][k + 1]
         row = [x + w * (y - x) for x, y in zip(lo, hi)]
         return None if math.isnan(row[2]) else row
+
+
+class EscapeTable:
+    """The escape table (precompute/prediction.py ``escape_table``) as flat Python lists: the
+    time to the bound [s, reference road] on a grid of (|delta|, V_eff, beta, psi = L r / V_eff),
+    interpolated multilinearly (V_eff in log scale) where all 16 surrounding nodes reach the
+    bound; +inf where none of them does; None where they disagree (a basin or a cycle nearby)
+    or the query is outside the grid: the caller integrates there."""
+
+    def __init__(self, arrays: dict) -> None:
+        self.axes = [arrays[k].tolist() for k in ("escape_delta", "escape_speed",
+                                                   "escape_beta", "escape_psi")]
+        self.time = arrays["escape_time"].ravel().tolist()
+        n = [len(a) for a in self.axes]
+        if any(k < 2 for k in n) or len(self.time) != n[0] * n[1] * n[2] * n[3]:
+            raise ValueError("escape table: axes and times do not match")
+        self.strides = (n[1] * n[2] * n[3], n[2] * n[3], n[3], 1)
+
+    def at(self, delta: float, v_eff: float, beta: float, psi: float) -> float | None:
+        """Time to the bound [s, reference road] at the inputs and scaled state, or None."""
+        if delta < 0:  # the model is odd: mirror
+            delta, beta, psi = -delta, -beta, -psi
+        cell = []
+        for axis, x, log in zip(self.axes, (delta, v_eff, beta, psi), (False, True, False, False)):
+            if not axis[0] <= x <= axis[-1]:
+                return None
+            k = min(max(bisect_right(axis, x) - 1, 0), len(axis) - 2)
+            w = (math.log(x / axis[k]) / math.log(axis[k + 1] / axis[k]) if log
+                 else (x - axis[k]) / (axis[k + 1] - axis[k]))
+            cell.append((k, w))
+        return _multilinear(self.time, self.strides, cell)
+
+
+def _multilinear(values: list[float], strides: tuple[int, ...], cell: list) -> float | None:
+    """Sum over the 16 corners of the cell; +inf if every corner is, None if some are."""
+    (i, wi), (j, wj), (k, wk), (m, wm) = cell
+    si, sj, sk, _ = strides
+    total, infinite = 0.0, 0
+    for a, fa in ((0, 1.0 - wi), (1, wi)):
+        for b, fb in ((0, 1.0 - wj), (1, wj)):
+            base = (i + a) * si + (j + b) * sj + k * sk + m
+            f = fa * fb
+            for off, fc in ((0, (1.0 - wk) * (1.0 - wm)), (1, (1.0 - wk) * wm),
+                            (sk, wk * (1.0 - wm)), (sk + 1, wk * wm)):
+                t = values[base + off]
+                if t == math.inf:
+                    infinite += 1
+                elif not infinite:
+                    total += f * fc * t
+                else:
+                    return None
+    if infinite:
+        return math.inf if infinite == 16 else None
+    return total
 
 
 def fold_time_to_loss(row: list[float], eps: float, beta: float, r_ref: float,

@@ -38,7 +38,7 @@ from ..model.roots import StateBox
 from .basin_table import BasinTable
 from .file import read_region_file, write_region_file
 from .grip import GripTable
-from .prediction import FoldTable
+from .prediction import EscapeTable, FoldTable
 
 __all__ = ["RegionGrid", "Region", "load_region", "region_from_computation", "Segment"]
 
@@ -207,6 +207,7 @@ class Region:
             self.basin_speed = a["basin_speed"].tolist()
             # Prediction data (absent from files computed before it existed: NaN times).
             self.folds = FoldTable(a, self.vpieces) if "vpiece_fold" in a else None
+            self.escape = EscapeTable(a) if "escape_time" in a else None
             # Grip limits per row (absent from older files: NaN / NONE).
             self.grip = GripTable(a, self.rows.at)
             self.loss_bound = float(self.header.get("loss_of_control_sideslip_angle",
