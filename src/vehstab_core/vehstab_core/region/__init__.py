@@ -14,7 +14,7 @@ from .batch import BatchAssessment, assess_batch, concat_batches, warm_up
 from .file import MAGIC, FORMAT_VERSION, write_region_file, read_region_file
 from .grip import LimitKind, GripTable, GRIP_ARRAYS
 from .prediction import (
-    FoldTable, EscapeTable, MAX_PREDICTION_TIME, NORMAL_FORM_MAX_COORDINATE,
+    FoldTable, EscapeTable, MIX_WEIGHT, MAX_PREDICTION_TIME, NORMAL_FORM_MAX_COORDINATE,
     NORMAL_FORM_MAX_TRANSVERSE,
     fold_time_to_loss, integrated_time_to_loss
 )
@@ -32,5 +32,5 @@ __all__ = [
     'FoldTable', 'MAX_PREDICTION_TIME', 'NORMAL_FORM_MAX_COORDINATE',
     'NORMAL_FORM_MAX_TRANSVERSE', 'fold_time_to_loss', 'integrated_time_to_loss', 'StateSeries',
     'MonitorRun', 'run_monitor', 'stale_checks', 'RegionGrid', 'Region', 'load_region',
-    'region_from_computation', 'Segment', 'EscapeTable'
+    'region_from_computation', 'Segment', 'EscapeTable', 'MIX_WEIGHT'
 ]

@@ -14,9 +14,10 @@ if the inputs (delta, V_x, mu) are held:
 * where that leading-order formula does not hold (far past the fold: the ghost's width
   sqrt(a eps / b) or |X0| beyond :data:`NORMAL_FORM_MAX_COORDINATE`, or the state further than
   :data:`NORMAL_FORM_MAX_TRANSVERSE` from the centre direction; past a Hopf point; a state
-  outside the basin of its stable equilibrium): a short integration of the model itself under
-  the held inputs (model/escape.py), up to :data:`MAX_PREDICTION_TIME`; +inf if the bound is not
-  reached by then.
+  outside the basin of its stable equilibrium): the escape table (:class:`EscapeTable`, the
+  time to the bound tabulated at precompute on a grid of inputs and states) where its nodes
+  agree, else a short integration of the model itself under the held inputs (model/escape.py),
+  up to :data:`MAX_PREDICTION_TIME`; +inf if the bound is not reached by then.
 
 The caller decides the cases that converge (a state inside its basin: +inf) and the ones where
 nothing is known (no basin data: NaN). A region file without ``vpiece_fold`` (computed before
@@ -32,7 +33,8 @@ from bisect import bisect_right
 from ..model.escape import time_to_sideslip_bound
 from ..model.planar import PlanarField
 
-__all__ = ["FoldTable", "EscapeTable", "MAX_PREDICTION_TIME", "NORMAL_FORM_MAX_COORDINATE",
+__all__ = ["FoldTable", "EscapeTable", "MIX_WEIGHT", "MAX_PREDICTION_TIME",
+           "NORMAL_FORM_MAX_COORDINATE",
            "NORMAL_FORM_MAX_TRANSVERSE", "fold_time_to_loss", "integrated_time_to_loss"]
 
 MAX_PREDICTION_TIME = 6.0
@@ -74,12 +76,20 @@ class FoldTable:
         return None if math.isnan(row[2]) else row
 
 
+MIX_WEIGHT = 0.75
+"""Where some of a cell's 16 escape-table nodes do not reach the bound, the others' weighted
+mean is taken if their interpolation weights sum to at least this [-]; else None (integrate).
+bench/time_to_loss.py: 0.75 keeps outside-basin states at 3.7 % median / 12 % p90 and halves
+their integrations; 0.5 gave 24 % p90 and three false losses."""
+
+
 class EscapeTable:
     """The escape table (precompute/prediction.py ``escape_table``) as flat Python lists: the
     time to the bound [s, reference road] on a grid of (|delta|, V_eff, beta, psi = L r / V_eff),
     interpolated multilinearly (V_eff in log scale) where all 16 surrounding nodes reach the
-    bound; +inf where none of them does; None where they disagree (a basin or a cycle nearby)
-    or the query is outside the grid: the caller integrates there."""
+    bound, or the weighted mean of those that do when their weights sum to MIX_WEIGHT; +inf
+    where none of them does; None where they disagree more (a basin or a cycle nearby) or the
+    query is outside the grid: the caller integrates there."""
 
     def __init__(self, arrays: dict) -> None:
         self.axes = [arrays[k].tolist() for k in ("escape_delta", "escape_speed",
@@ -106,10 +116,11 @@ class EscapeTable:
 
 
 def _multilinear(values: list[float], strides: tuple[int, ...], cell: list) -> float | None:
-    """Sum over the 16 corners of the cell; +inf if every corner is, None if some are."""
+    """Sum over the 16 corners of the cell; +inf if every corner is; if some are, the others'
+    weighted mean when their weight reaches MIX_WEIGHT, else None."""
     (i, wi), (j, wj), (k, wk), (m, wm) = cell
     si, sj, sk, _ = strides
-    total, infinite = 0.0, 0
+    total, infinite, weight = 0.0, 0, 0.0
     for a, fa in ((0, 1.0 - wi), (1, wi)):
         for b, fb in ((0, 1.0 - wj), (1, wj)):
             base = (i + a) * si + (j + b) * sj + k * sk + m
@@ -119,12 +130,13 @@ def _multilinear(values: list[float], strides: tuple[int, ...], cell: list) -> f
                 t = values[base + off]
                 if t == math.inf:
                     infinite += 1
-                elif not infinite:
-                    total += f * fc * t
                 else:
-                    return None
+                    total += f * fc * t
+                    weight += f * fc
     if infinite:
-        return math.inf if infinite == 16 else None
+        if infinite == 16:
+            return math.inf
+        return total / weight if weight >= MIX_WEIGHT else None
     return total
 
 
