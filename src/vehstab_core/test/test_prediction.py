@@ -13,14 +13,17 @@ from scipy.optimize import fsolve
 from vehstab_core.analysis.fold_normal_form import (bottleneck_time, fold_exit_time,
                                                     fold_normal_form)
 from vehstab_core.model.escape import time_to_sideslip_bound
+from vehstab_core.errors import ConfigError
 from vehstab_core.model.loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
+from vehstab_core.model.params import model_hash, parse_model_section
 from vehstab_core.model.planar import PlanarField
 from vehstab_core.model.reduction import reduced_jet_scalar, state_from_alpha_r_scalar
 from vehstab_core.model.roots import reference_equilibria
 from vehstab_core.model.single_track import rhs
+from vehstab_core.precompute.prediction import escape_table
 from vehstab_core.precompute.region import precompute_region
 from vehstab_core.region.assess import AssessOptions, Level, WarningRule, assess
-from vehstab_core.region.prediction import fold_time_to_loss
+from vehstab_core.region.prediction import EscapeTable, fold_time_to_loss
 from vehstab_core.region.table import Region, RegionGrid, load_region, region_from_computation
 
 
@@ -159,3 +162,53 @@ def test_predictive_rule(tiny_region):
     late = assess(tiny_region, d, 20.0, b, r, 0.3, options=far)
     assert late.level is Level.LOW_MARGIN and "beyond the" in late.reason
     assert assess(tiny_region, d, 20.0, b, r, 0.3).level is Level.UNSTABLE
+
+
+def test_loss_bound_is_a_preset_key(default_params):
+    """model.region.loss_of_control_sideslip_angle: default 0.3 (hash unchanged), another value
+    changes the hash, reaches the region header and shortens the predicted time."""
+    section = default_params.to_dict()
+    assert model_hash(parse_model_section(section)) == model_hash(default_params)
+    section["region"] = {"loss_of_control_sideslip_angle": 0.15}
+    tight = parse_model_section(section)
+    assert tight.region.loss_of_control_sideslip_angle == 0.15
+    assert model_hash(tight) != model_hash(default_params)
+    for bad in (0.0, -0.1, 2.0):
+        section["region"] = {"loss_of_control_sideslip_angle": bad}
+        with pytest.raises(ConfigError, match="loss_of_control_sideslip_angle"):
+            parse_model_section(section)
+    grid = RegionGrid(speed_min=15.0, speed_max=30.0, rows=5, columns=5, basins=False,
+                      band_speeds=4, curve_step=0.02)
+    region = region_from_computation(precompute_region(tight, grid, workers=1))
+    assert region.header["loss_of_control_sideslip_angle"] == 0.15 and region.loss_bound == 0.15
+    wide = region_from_computation(precompute_region(default_params, grid, workers=1))
+    d, b, r = _past_fold_case(wide, 20.0, 0.3, 0.002)
+    t_wide = assess(wide, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
+    t_tight = assess(region, d, 20.0, b, r, 0.3, options=PREDICT).time_to_loss_s
+    assert 0.0 < t_tight < t_wide < math.inf
+
+
+def test_escape_table_against_simulation(default_params):
+    """The escape table (the lookup that replaces the online integration where its 16 nodes
+    agree) against the model integrated at 1 ms, at off-node inputs and states past the Hopf
+    point (no stable equilibrium, 20-24 m/s, delta 0.06-0.11 rad, mu = mu_ref)."""
+    bound = LOSS_OF_CONTROL_SIDESLIP_ANGLE
+    table = EscapeTable(escape_table(default_params, 0.12, 0.01, 3, 18.0, 26.0, bound))
+    rng = np.random.default_rng(5)
+    L = default_params.vehicle.wheelbase
+    errors, answered = [], 0
+    for _ in range(24):
+        d, v = rng.uniform(0.06, 0.11), rng.uniform(20.0, 24.0)
+        b, r = rng.normal(0.0, 0.04), rng.normal(0.0, 0.1)
+        t = table.at(d, v, b, L * r / v)
+        assert t == table.at(-d, v, -b, -L * r / v)  # odd symmetry
+        if t is None or not math.isfinite(t):
+            continue
+        answered += 1
+        sim = time_to_sideslip_bound(PlanarField(default_params, d, v), b, r, bound, 12.0,
+                                     0.001)
+        if 0.2 <= sim <= 5.0:
+            errors.append(abs(t - sim) / sim)
+    assert answered >= 18 and len(errors) >= 12
+    assert np.median(errors) < 0.15 and np.percentile(errors, 90) < 0.3
+    assert table.at(0.2, 22.0, 0.0, 0.0) is None  # outside its steering range
