@@ -47,9 +47,11 @@ LEVELS = ("STABLE", "LOW_MARGIN", "SUBCRITICAL", "UNSTABLE", "INVALID", "STALE",
           "NOT_APPLICABLE")
 
 
-def write_sensor_mcap(csv_path: Path, out: Path, friction: float | None) -> np.ndarray:
+def write_sensor_mcap(csv_path: Path, out: Path, friction: float | None,
+                      window: tuple[float, float] | None = None) -> np.ndarray:
     """The CSV as Odometry + Imu + Float64 topics (and a constant ``friction`` on
-    ``/road_friction`` unless None); returns the CSV's rows (structured array)."""
+    ``/road_friction`` unless None); only rows with t in ``window`` [s) if given; returns the
+    rows written (structured array)."""
     from builtin_interfaces.msg import Time
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
@@ -59,6 +61,8 @@ def write_sensor_mcap(csv_path: Path, out: Path, friction: float | None) -> np.n
     from vehstab_core.logs.writer import McapFileWriter, RecordingInfo
 
     rows = np.genfromtxt(csv_path, delimiter=",", names=True)
+    if window is not None:
+        rows = rows[(rows["t"] >= window[0]) & (rows["t"] < window[1])]
     with open(out, "wb") as stream, McapFileWriter(
             stream, default_definition_source(), RecordingInfo(preset="real run"),
             name=str(out)) as w:
@@ -214,16 +218,26 @@ def summarise(rows, states, statuses) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("csv", type=Path, help="the run's CSV (columns of docs/real_run.md)")
-    ap.add_argument("--config", type=Path, required=True, help="identified preset (car.yaml)")
-    ap.add_argument("--region", type=Path, required=True, help="its region (vehstab precompute)")
+    ap.add_argument("--config", type=Path, help="identified preset (car.yaml); required")
+    ap.add_argument("--region", type=Path, help="its region (vehstab precompute); required")
     ap.add_argument("--out", type=Path, required=True, help="working directory (logs, MCAPs)")
     ap.add_argument("--rate", type=float, default=2.0, help="replay speed factor (default 2)")
     ap.add_argument("--unknown-friction", action="store_true",
                     help="no friction input: the monitor takes the worst case over its "
                     "mu_interval (about ten times the work per state)")
+    ap.add_argument("--sensor-mcap-only", type=float, nargs=2, metavar=("T0", "T1"),
+                    help="only write DIR/sensors.mcap of the rows with t in [T0, T1) s and no "
+                    "friction topic (how src/vehstab_core/test/data/sideslip_run_sample.mcap "
+                    "was made), then stop")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     sensors = args.out / "sensors.mcap"
+    if args.sensor_mcap_only:
+        rows = write_sensor_mcap(args.csv, sensors, None, tuple(args.sensor_mcap_only))
+        print(f"wrote {sensors} ({len(rows)} rows x 3 topics)")
+        return 0
+    if args.config is None or args.region is None:
+        ap.error("--config and --region are required (unless --sensor-mcap-only)")
     from vehstab_core.model.params import load_preset
 
     mu = None if args.unknown_friction else load_preset(args.config).model.road.mu

@@ -358,3 +358,44 @@ def test_mcap_log_reads_like_the_csv_and_estimates_the_same(tmp_path):
     m = np.genfromtxt(tmp_path / "m.csv", delimiter=",", skip_header=1, usecols=(1, 2))
     c = np.genfromtxt(tmp_path / "c.csv", delimiter=",", skip_header=1, usecols=(1, 2))
     assert np.allclose(m, c, rtol=0, atol=1e-9)
+
+
+SENSOR_FIXTURE = Path(__file__).parent / "data" / "sideslip_run_sample.mcap"
+
+
+def test_sensor_mcap_fixture_through_the_input_layer_estimates_like_the_csv():
+    """The committed MCAP sample (a car's Odometry/Imu/Float64 topics) read with the log reader
+    and fed message by message to the input layer (profile odometry+imu, the estimator in its
+    slot), as the estimator node does: same inputs as the CSV sample, same estimates."""
+    from vehstab_core.inputs import InputLayer, Reading, config_from_settings, profile_settings
+    from vehstab_core.logs.reader import open_log
+
+    settings = profile_settings("odometry+imu")
+    settings["lateral_velocity.topic"] = ""  # beta from the estimator only
+    params = load_preset(CORE.parents[1] / "config" / "vehicle.yaml").model
+    est = SideslipEstimator(params)
+
+    def slot(delta, speed, r, a_y, stamp):
+        e = est.step(stamp, delta, speed, r, a_y)
+        return e.sideslip_angle, e.sideslip_angle_stddev
+
+    layer = InputLayer(config_from_settings("odometry+imu", settings), slot)
+    readings = []
+    with open_log(SENSOR_FIXTURE) as reader:
+        for item in reader.decoded_messages(list(layer.topics())):
+            now = item.log_time_ns * 1e-9
+            out = layer.on_message(item.topic, item.message, now, now)
+            if out is not None:
+                readings.append(out)
+    assert len(readings) == 500 and all(isinstance(r, Reading) for r in readings)
+    csv_log = read_csv_log(FIXTURE)
+    got = {name: np.array([getattr(r, name) for r in readings])
+           for name in ("stamp", "steering_angle", "longitudinal_speed", "yaw_rate",
+                        "lateral_acceleration", "sideslip_angle")}
+    assert np.allclose(got["stamp"], csv_log.t, rtol=0, atol=1e-9)
+    for name in ("steering_angle", "longitudinal_speed", "yaw_rate", "lateral_acceleration"):
+        assert np.array_equal(got[name], getattr(csv_log, name)), name
+    ref = run_estimator(params, EstimatorSettings(), csv_log.t, csv_log.steering_angle,
+                        csv_log.longitudinal_speed, csv_log.yaw_rate,
+                        csv_log.lateral_acceleration)
+    assert np.allclose(got["sideslip_angle"], ref.sideslip_angle, rtol=0, atol=1e-12)
