@@ -29,7 +29,7 @@ import os
 import platform
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +39,7 @@ sys.path.insert(0, str(ROOT / "src" / "vehstab_core"))
 
 from vehstab_core.estimation.baseline import baseline_noise, run_baseline  # noqa: E402
 from vehstab_core.estimation.estimator import run_estimator  # noqa: E402
+from vehstab_core.estimation.friction import FrictionEstimator  # noqa: E402
 from vehstab_core.estimation.identify import IdentifyOptions, identify  # noqa: E402
 from vehstab_core.estimation.logdata import read_csv_log  # noqa: E402
 from vehstab_core.estimation.sensitivity import sensitivities  # noqa: E402
@@ -70,7 +71,8 @@ def _joint(args, tune, log, held, idn) -> dict:
     t0 = time.perf_counter()
     res = identify_joint(tune, VEHICLE, idn.options.priors)
     trace = run_estimator(res.params, res.settings, log.t, log.steering_angle,
-                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration)
+                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration,
+                          log.longitudinal_acceleration)
     err = trace.sideslip_angle[held] - log.sideslip_angle[held]
     out = {"seconds": time.perf_counter() - t0, "evaluations": res.evaluations,
            "beta_rmse_rad": float(np.sqrt(np.mean(err ** 2))),
@@ -81,6 +83,42 @@ def _joint(args, tune, log, held, idn) -> dict:
                                    idn.samples.alpha_rear, idn.samples.force_rear)):
         out[f"{name}_rms_force_residual_n"] = float(np.sqrt(np.mean((tyre_force(tyre, a) - f) ** 2)))
     return out
+
+
+def _scores(log, held, trace) -> dict:
+    """RMS beta error on the tuning part and on the held-out part, 2-sigma share held out."""
+    err = trace.sideslip_angle - log.sideslip_angle
+    tuning = (log.t >= TUNE[0]) & (log.t < TUNE[1])
+    return {"tuning_part_beta_rmse_rad": float(np.sqrt(np.mean(err[tuning] ** 2))),
+            "beta_rmse_rad": float(np.sqrt(np.mean(err[held] ** 2))),
+            "beta_within_2sigma": float(np.mean(np.abs(err[held]) <=
+                                                2 * trace.sideslip_angle_stddev[held]))}
+
+
+def _friction(log, held, idn, settings) -> dict:
+    """The friction state on the real run (estimation/friction.py): where is it observable?"""
+    est = FrictionEstimator(idn.params, settings)
+    trace = run_estimator(idn.params, settings, log.t, log.steering_angle,
+                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration,
+                          log.longitudinal_acceleration, estimator=est)
+    counts = {s.value: trace.friction_status.count(s) for s in set(trace.friction_status)}
+    finite = np.isfinite(trace.friction_coefficient)
+    err = trace.sideslip_angle[held] - log.sideslip_angle[held]
+    return {"friction_status_counts": counts, "rows_reported": int(finite.sum()),
+            "held_out_beta_rmse_rad": float(np.sqrt(np.mean(err ** 2))),
+            "estimate_us_p50": float(np.percentile(trace.step_seconds[held], 50) * 1e6),
+            "estimate_us_p99": float(np.percentile(trace.step_seconds[held], 99) * 1e6),
+            "settings": asdict(est.friction)}
+
+
+def _without_combined_slip(log, tune, held, opts) -> dict:
+    """The attempt before combined slip (identified and tuned the same way, c = 0)."""
+    idn = identify(tune, VEHICLE, replace(opts, combined_slip=False, bootstrap_replicates=0))
+    tuning = tune_estimator(idn.params, tune, idn.filter_settings())
+    return {**_scores(log, held, run_estimator(
+        idn.params, tuning.settings, log.t, log.steering_angle, log.longitudinal_speed,
+        log.yaw_rate, log.lateral_acceleration, log.longitudinal_acceleration)),
+        "settings": tuning.settings.to_dict()}
 
 
 def main(argv=None) -> int:
@@ -96,6 +134,8 @@ def main(argv=None) -> int:
                     help="E prior (chosen on the tuning part, docs/real_run.md)")
     ap.add_argument("--joint", action="store_true",
                     help="also identify without the measured beta (minutes)")
+    ap.add_argument("--attempts", action="store_true",
+                    help="also re-identify and re-tune without combined slip (minutes)")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "estimation.json"))
     args = ap.parse_args(argv)
     if not args.run_dir:
@@ -111,14 +151,18 @@ def main(argv=None) -> int:
     identify_s = time.perf_counter() - t0
     sens = sensitivities(tune, idn)
     t0 = time.perf_counter()
-    tuning = tune_estimator(idn.params, tune)
+    tuning = tune_estimator(idn.params, tune, idn.filter_settings())
     tune_s = time.perf_counter() - t0
 
     trace = run_estimator(idn.params, tuning.settings, log.t, log.steering_angle,
-                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration)
+                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration,
+                          log.longitudinal_acceleration)
     held = (log.t >= SCORE[0]) & (log.t < SCORE[1])
     err = trace.sideslip_angle[held] - log.sideslip_angle[held]
     sd = trace.sideslip_angle_stddev[held]
+    no_ax = _scores(log, held, run_estimator(
+        idn.params, tuning.settings, log.t, log.steering_angle, log.longitudinal_speed,
+        log.yaw_rate, log.lateral_acceleration))
     noise = baseline_noise(tune.steering_angle, tune.yaw_rate, tune.lateral_acceleration)
     base = run_baseline(log.t, log.steering_angle, log.longitudinal_speed, log.yaw_rate,
                         log.lateral_acceleration, noise)
@@ -166,6 +210,12 @@ def main(argv=None) -> int:
         "baseline_noise": {"steering_stddev": noise.steering_stddev,
                            "lateral_acceleration_stddev": noise.lateral_acceleration_stddev,
                            "yaw_rate_stddev": noise.yaw_rate_stddev},
+        "without_measured_longitudinal_acceleration": {
+            **no_ax, "note": "the chosen settings, a_x from the causal low-passed dV_x/dt (what "
+                             "the estimator node does: its input layer has no a_x)"},
+        "friction_state": _friction(log, held, idn, tuning.settings),
+        "without_combined_slip": _without_combined_slip(log, tune, held, opts) if args.attempts
+        else "not run (bench/estimation.py --attempts)",
         "joint_identification_without_sideslip": _joint(args, tune, log, held, idn) if args.joint
         else "not run (bench/estimation.py --joint)",
     }

@@ -154,6 +154,9 @@
       max_step: 0.5                        # a longer time step restarts the filter [s]
       max_substep: 0.01                    # longest Euler prediction substep [s]
       max_sideslip_angle: 0.5              # clamp of |beta| [rad]
+      front_combined_slip: 0.0             # front curve x (1 - c_f |a_x|), identified [s^2/m]; 0 = off
+      rear_combined_slip: 0.0              # rear curve x (1 - c_r |a_x|), identified [s^2/m]; 0 = off
+      longitudinal_acceleration_time_constant: 0.05  # low-pass of dV_x/dt, the a_x used [s]
     bringup:
       scenario: vehicle_state              # vehicle_state, or stack: car topics -> estimator -> monitor
       output_directory: out                # directory of summary.json

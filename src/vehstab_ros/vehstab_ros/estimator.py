@@ -40,6 +40,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from vehstab_core.errors import ConfigError
+from vehstab_core.estimation.presetfile import ZERO_ALLOWED
 from vehstab_core.estimation.estimator import (EstimatorSettings, EstimatorStatus,
                                                SideslipEstimate, SideslipEstimator)
 from vehstab_core.inputs import BetaSource, InputLayer, InputProblem, ProblemKind, Reading
@@ -70,11 +71,17 @@ _FILTER_TEXT = {  # EstimatorSettings field -> (description, unit)
     "max_step": ("a longer time step restarts the filter", "s"),
     "max_substep": ("longest Euler prediction substep", "s"),
     "max_sideslip_angle": ("clamp of |beta|", "rad"),
+    "front_combined_slip": ("front combined-slip coefficient c_f: the front curve shrinks by "
+                            "1 - c_f |a_x| (identified; 0 = off)", "s^2/m"),
+    "rear_combined_slip": ("rear combined-slip coefficient c_r (identified; 0 = off)", "s^2/m"),
+    "longitudinal_acceleration_time_constant": ("low-pass time constant of dV_x/dt, the a_x of "
+                                                "the combined-slip factors", "s"),
 }
 _DEFAULT_FILTER = EstimatorSettings()
 
 FILTER_SPECS: tuple[ParamSpec, ...] = tuple(
-    ParamSpec(_P + key, float(getattr(_DEFAULT_FILTER, key)), text, (1e-9, 1e6), unit=unit)
+    ParamSpec(_P + key, float(getattr(_DEFAULT_FILTER, key)), text,
+              (0.0 if key in ZERO_ALLOWED else 1e-9, 1e6), unit=unit)
     for key, (text, unit) in _FILTER_TEXT.items())
 """The filter's settings (``EstimatorSettings``; the ``estimator`` section of a preset)."""
 

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.params import Vehicle, load_preset, preset_dir
-from ..estimation.estimator import EstimatorSettings, run_estimator
+from ..estimation.estimator import run_estimator
+from ..estimation.friction import FrictionEstimator
 from ..estimation.identify import IdentifyOptions, identify
 from ..estimation.joint import identify_joint
 from ..estimation.logdata import GapPolicy, read_csv_log
@@ -101,10 +102,12 @@ def main_identify(args: argparse.Namespace) -> int:
         return _identify_joint(args, log, vehicle)
     opts = IdentifyOptions(max_longitudinal_acceleration=args.max_longitudinal_acceleration,
                            priors=TyrePriors(c=args.c_prior, e=args.e_prior),
-                           bootstrap_replicates=args.bootstrap)
+                           bootstrap_replicates=args.bootstrap,
+                           combined_slip=not args.no_combined_slip)
     idn = identify(log, vehicle, opts)
-    tuning = None if args.no_tune else tune_estimator(idn.params, log)
-    settings = EstimatorSettings() if tuning is None else tuning.settings
+    start = idn.filter_settings()
+    tuning = None if args.no_tune else tune_estimator(idn.params, log, start)
+    settings = start if tuning is None else tuning.settings
     rows = [] if args.no_sensitivities else sensitivities(log, idn)
     name = args.name or Path(args.out).stem
     template = _template()
@@ -143,27 +146,33 @@ def main_estimate(args: argparse.Namespace) -> int:
     preset = load_preset(args.config)
     settings = estimator_settings(preset.nodes)
     log = _read(args, GapPolicy.KEEP)
+    est = FrictionEstimator(preset.model, settings) if args.friction else None
     trace = run_estimator(preset.model, settings, log.t, log.steering_angle,
-                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration)
+                          log.longitudinal_speed, log.yaw_rate, log.lateral_acceleration,
+                          log.longitudinal_acceleration, estimator=est)
     try:
         with open(args.out, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t", "sideslip_angle", "sideslip_angle_stddev", "friction_coefficient",
-                        "status"])
+                        "status", "friction_coefficient_stddev", "friction_status"])
             for i in range(trace.t.size):
                 w.writerow([repr(float(trace.t[i])), repr(float(trace.sideslip_angle[i])),
                             repr(float(trace.sideslip_angle_stddev[i])),
-                            repr(float(trace.friction_coefficient[i])), trace.status[i].value])
+                            repr(float(trace.friction_coefficient[i])), trace.status[i].value,
+                            repr(float(trace.friction_coefficient_stddev[i])),
+                            trace.friction_status[i].value])
     except OSError as exc:
         raise InputError(f"{args.out}: cannot write ({exc.strerror or exc})") from None
     counts = {s.value: trace.status.count(s) for s in set(trace.status)}
+    friction = {s.value: trace.friction_status.count(s) for s in set(trace.friction_status)}
     summary = {"rows": int(trace.t.size), "out": args.out, "status_counts": counts,
+               "friction_status_counts": friction,
                "step_us_p50": float(np.percentile(trace.step_seconds, 50) * 1e6),
                "step_us_p99": float(np.percentile(trace.step_seconds, 99) * 1e6)}
     if args.json:
         emit_json(summary)
     else:
-        print(f"{summary['rows']} rows -> {args.out}; statuses {counts}")
+        print(f"{summary['rows']} rows -> {args.out}; statuses {counts}; friction {friction}")
     return 0
 
 
@@ -195,6 +204,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--e-prior", type=finite_number, default=TyrePriors.e,
                    help=f"curvature factor E where an axle's peak is not reached (default {TyrePriors.e})")
     p.add_argument("--bootstrap", type=int, default=100, help="block-bootstrap replicates")
+    p.add_argument("--no-combined-slip", action="store_true",
+                   help="do not fit the axles' combined-slip coefficients (1 - c |a_x|)")
     p.add_argument("--no-tune", action="store_true",
                    help="keep the estimator's default noise levels")
     p.add_argument("--no-sensitivities", action="store_true",
@@ -208,5 +219,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--input", required=True, help="CSV or MCAP log")
     _add_mcap_options(p)
     p.add_argument("--out", required=True, help="CSV to write (t, sideslip_angle, ...)")
+    p.add_argument("--friction", action="store_true",
+                   help="estimate friction too (a third filter state, reported only where an "
+                   "axle works near its peak; docs/real_run.md)")
     p.add_argument("--json", action="store_true", help="print a summary as JSON")
     p.set_defaults(func=main_estimate)

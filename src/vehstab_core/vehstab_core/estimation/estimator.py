@@ -2,7 +2,9 @@
 
 States x = (beta [rad], r [rad/s]); inputs delta [rad] and V_x [m/s]; measurements the yaw rate
 r [rad/s] and the lateral acceleration a_y = (F_yf cos(delta) + F_yr) / m [m/s^2], both tyre forces
-from the preset's Pacejka curves at its friction. The a_y measurement is what makes beta
+from the preset's Pacejka curves at its friction, each times its axle's combined-slip factor
+1 - c_i |a_x| (:mod:`.combined`; c_i from the identification, 0 = off) at the current longitudinal
+acceleration: the measured a_x when given, else a causal low-passed dV_x/dt. The a_y measurement is what makes beta
 observable: it fixes the axle forces, and the tyre curves turn forces into slip angles.
 
 Strictly causal: :meth:`SideslipEstimator.step` uses the current and earlier samples only.
@@ -18,8 +20,9 @@ time before any estimate -> ``INVALID`` with NaN outputs. A saturated tyre gives
 slope, so the a_y measurement informs beta less and its variance grows: the filter stays finite;
 beta is clamped to +-``max_sideslip_angle`` (status ``CLAMPED``).
 
-Friction is not estimated (``friction_coefficient`` is NaN): it is observable only when a tyre
-works near its peak, which this kind of run reaches for moments only (docs/real_run.md).
+This filter does not estimate friction (``friction_coefficient`` NaN, status
+:attr:`FrictionStatus.NOT_ESTIMATED`); :class:`.friction.FrictionEstimator` adds it as a third
+state, observable only while an axle works near its peak.
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ import numpy as np
 
 from ..model.params import ModelParams
 from ..model.single_track import tyre_jet_scalar
+from .combined import combined_slip_factor
 
-__all__ = ["EstimatorStatus", "EstimatorSettings", "SideslipEstimate", "SideslipEstimator",
+__all__ = ["EstimatorStatus", "FrictionStatus", "EstimatorSettings", "SideslipEstimate", "SideslipEstimator",
            "EstimateTrace", "run_estimator"]
 
 NAN = math.nan
@@ -50,6 +54,17 @@ class EstimatorStatus(enum.Enum):
     RESET = "reset"
     CLAMPED = "clamped"
     INVALID = "invalid"
+
+
+class FrictionStatus(enum.Enum):
+    """What an estimate says about friction."""
+
+    NOT_ESTIMATED = "not_estimated"
+    """This filter has no friction state (NaN)."""
+    UNOBSERVABLE = "unobservable"
+    """No axle has worked near its peak recently enough: the data do not tell mu (NaN)."""
+    ESTIMATED = "estimated"
+    """mu and its 1-sigma are reported."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +93,12 @@ class EstimatorSettings:
     """Longest Euler prediction substep [s]."""
     max_sideslip_angle: float = 0.5
     """|beta| clamp [rad]."""
+    front_combined_slip: float = 0.0
+    """Front combined-slip coefficient c_f [s^2/m] (identified; 0: off)."""
+    rear_combined_slip: float = 0.0
+    """Rear combined-slip coefficient c_r [s^2/m] (identified; 0: off)."""
+    longitudinal_acceleration_time_constant: float = 0.05
+    """Low-pass time constant of dV_x/dt, the a_x used when none is measured [s]."""
 
     def to_dict(self) -> dict[str, float]:
         """Plain dict (the preset's ``estimator`` section)."""
@@ -97,8 +118,11 @@ class SideslipEstimate:
     yaw_rate_stddev: float
     """1-sigma of r [rad/s]."""
     friction_coefficient: float
-    """mu estimate [-]; NaN: not estimated."""
+    """mu estimate [-]; NaN: not estimated or unobservable (``friction_status`` says which)."""
     status: EstimatorStatus
+    friction_coefficient_stddev: float = NAN
+    """1-sigma of mu [-] (NaN with the estimate)."""
+    friction_status: FrictionStatus = FrictionStatus.NOT_ESTIMATED
 
 
 def _finite(*values: float) -> bool:
@@ -116,6 +140,8 @@ class SideslipEstimator:
         self._s = params.road.mu / params.road.mu_ref
         self.settings = settings
         self._t = NAN
+        self._kf = self._kr = 1.0  # combined-slip factors of the current step
+        self._v_prev, self._ax_filtered = NAN, 0.0
         self._x = [0.0, 0.0]
         self._p = [0.0, 0.0, 0.0]  # P11, P12, P22
         self.innovation_cost = 0.0
@@ -125,11 +151,26 @@ class SideslipEstimator:
     # -- model -------------------------------------------------------------------------------
 
     def _forces(self, beta: float, r: float, delta: float, v: float):
-        """Axle forces and slopes (F_f, dF_f, F_r, dF_r) [N, N/rad] at friction scale s."""
+        """Axle forces and slopes (F_f, dF_f, F_r, dF_r) [N, N/rad] at friction scale s and the
+        step's combined-slip factors."""
         ff, dff = tyre_jet_scalar(self._tf, beta + self._lf * r / v - delta, 1)
         fr, dfr = tyre_jet_scalar(self._tr, beta - self._lr * r / v, 1)
-        s = self._s
-        return s * ff, s * dff, s * fr, s * dfr
+        sf, sr = self._s * self._kf, self._s * self._kr
+        return sf * ff, sf * dff, sr * fr, sr * dfr
+
+    def _longitudinal(self, dt: float, v: float, ax_meas: float) -> None:
+        """Set the step's combined-slip factors from the measured a_x, else from dV_x/dt."""
+        st = self.settings
+        if math.isfinite(ax_meas):
+            ax = ax_meas
+        else:
+            dv = (v - self._v_prev) / dt if math.isfinite(self._v_prev) else 0.0
+            gain = min(dt / st.longitudinal_acceleration_time_constant, 1.0)
+            self._ax_filtered += gain * (dv - self._ax_filtered)
+            ax = self._ax_filtered
+        self._v_prev = v
+        self._kf = combined_slip_factor(st.front_combined_slip, ax)
+        self._kr = combined_slip_factor(st.rear_combined_slip, ax)
 
     def _predict(self, dt: float, delta: float, v: float) -> None:
         st = self.settings
@@ -194,7 +235,18 @@ class SideslipEstimator:
         st = self.settings
         r0 = r_meas if math.isfinite(r_meas) else 0.0
         self._x = [self._kinematic(delta, v), r0]
+        self._v_prev, self._ax_filtered = v, 0.0
         self._p = [st.initial_sideslip_stddev ** 2, 0.0, st.initial_yaw_rate_stddev ** 2]
+
+    def _grow(self, dt: float) -> None:
+        """Covariance growth by the process noise alone (inputs missing)."""
+        st = self.settings
+        p11, p12, p22 = self._p
+        self._p = [p11 + st.sideslip_process_stddev ** 2 * dt, p12,
+                   p22 + st.yaw_rate_process_stddev ** 2 * dt]
+
+    def _finite_covariance(self) -> bool:
+        return _finite(*self._p)
 
     def _kinematic(self, delta: float, v: float) -> float:
         if not math.isfinite(delta):
@@ -208,9 +260,11 @@ class SideslipEstimator:
                                 self._x[1], math.sqrt(max(p22, 0.0)), NAN, status)
 
     def step(self, t: float, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
-             lateral_acceleration: float) -> SideslipEstimate:
-        """Take one sample (t [s], delta [rad], V_x [m/s], r [rad/s], a_y [m/s^2]; NaN = missing)
-        and return the estimate at t."""
+             lateral_acceleration: float, longitudinal_acceleration: float = NAN
+             ) -> SideslipEstimate:
+        """Take one sample (t [s], delta [rad], V_x [m/s], r [rad/s], a_y [m/s^2], a_x [m/s^2];
+        NaN = missing; without a_x the combined-slip factors use dV_x/dt) and return the
+        estimate at t."""
         st = self.settings
         d, v = float(steering_angle), float(longitudinal_speed)
         r_m, ay_m = float(yaw_rate), float(lateral_acceleration)
@@ -229,13 +283,12 @@ class SideslipEstimator:
             self._restart(d, v, r_m)
             return self._estimate(EstimatorStatus.RESET)
         if not _finite(d, v):
-            p11, p12, p22 = self._p
-            self._p = [p11 + st.sideslip_process_stddev ** 2 * dt, p12,
-                       p22 + st.yaw_rate_process_stddev ** 2 * dt]
+            self._grow(dt)
             return self._estimate(EstimatorStatus.HOLD)
+        self._longitudinal(dt, v, float(longitudinal_acceleration))
         self._predict(dt, d, v)
         both = self._correct(d, v, r_m, ay_m)
-        if not (_finite(*self._x) and _finite(*self._p)):
+        if not (_finite(*self._x) and self._finite_covariance()):
             self._restart(d, v, r_m)
             return self._estimate(EstimatorStatus.RESET)
         if abs(self._x[0]) > st.max_sideslip_angle:
@@ -255,23 +308,35 @@ class EstimateTrace:
     status: tuple[EstimatorStatus, ...]
     step_seconds: np.ndarray
     """Wall time of each :meth:`SideslipEstimator.step` call [s] (time.perf_counter)."""
+    friction_coefficient_stddev: np.ndarray | None = None
+    """1-sigma of mu [-] (NaN where not reported)."""
+    friction_status: tuple[FrictionStatus, ...] = ()
 
 
 def run_estimator(params: ModelParams, settings: EstimatorSettings, t, steering_angle,
-                  longitudinal_speed, yaw_rate, lateral_acceleration) -> EstimateTrace:
-    """Run a fresh :class:`SideslipEstimator` over arrays of samples, one step per row, in order."""
-    est = SideslipEstimator(params, settings)
+                  longitudinal_speed, yaw_rate, lateral_acceleration,
+                  longitudinal_acceleration=None, estimator: SideslipEstimator | None = None
+                  ) -> EstimateTrace:
+    """Run a fresh :class:`SideslipEstimator` (or the fresh ``estimator`` given, e.g. a
+    :class:`.friction.FrictionEstimator`) over arrays of samples, one step per row, in order
+    (``longitudinal_acceleration`` None: not measured)."""
+    est = SideslipEstimator(params, settings) if estimator is None else estimator
     n = len(t)
+    mu_sd, mu_status = np.empty(n), []
+    ax = np.full(n, NAN) if longitudinal_acceleration is None else longitudinal_acceleration
     beta, sd, mu, wall = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     status = []
     clock = time.perf_counter
     rows = zip(np.asarray(t, float).tolist(), np.asarray(steering_angle, float).tolist(),
                np.asarray(longitudinal_speed, float).tolist(), np.asarray(yaw_rate, float).tolist(),
-               np.asarray(lateral_acceleration, float).tolist())
+               np.asarray(lateral_acceleration, float).tolist(), np.asarray(ax, float).tolist())
     for i, row in enumerate(rows):
         t0 = clock()
         e = est.step(*row)
         wall[i] = clock() - t0
         beta[i], sd[i], mu[i] = e.sideslip_angle, e.sideslip_angle_stddev, e.friction_coefficient
+        mu_sd[i] = e.friction_coefficient_stddev
         status.append(e.status)
-    return EstimateTrace(np.asarray(t, float), beta, sd, mu, tuple(status), wall)
+        mu_status.append(e.friction_status)
+    return EstimateTrace(np.asarray(t, float), beta, sd, mu, tuple(status), wall, mu_sd,
+                         tuple(mu_status))

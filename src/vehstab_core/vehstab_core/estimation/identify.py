@@ -11,7 +11,9 @@ Method (docs/real_run.md states it with its assumptions):
    - l_r F_r, so F_f cos(delta) = (l_r m a_y + I_z dr/dt) / L and F_r = (l_f m a_y - I_z dr/dt) / L.
    The measured a_y stands for V_x (dbeta/dt + r); I_z sets the front/rear split.
 4. Slip angles from the measured beta, r, delta and V_x (model/single_track.py's definitions).
-5. Per axle, a robust Pacejka fit (:mod:`.tyrefit`). The free four-coefficient fit is kept only if
+5. Per axle, a robust Pacejka fit (:mod:`.tyrefit`), with a combined-slip coefficient c
+   (:mod:`.combined`: the curve shrinks by 1 - c |a_x| while the axle brakes or drives) when the
+   log has a_x and ``combined_slip`` is on. The free four-coefficient fit is kept only if
    its peak lies inside the data (peak slip below the 99.5th percentile of |alpha|) and C and E
    are not at their bounds; otherwise C and E are fixed to the priors and B, D fitted.
 6. Block-bootstrap 95 % intervals of peak force and slip; the friction level the data reach.
@@ -29,8 +31,10 @@ from ..errors import InputError
 from ..model.params import G, ModelParams, Road, Tyre, Vehicle
 from ..model.single_track import tyre_force, tyre_peak_force
 from .logdata import DrivingLog
-from .tyrefit import (FitMode, FitSettings, PeakInterval, TyrePriors, bootstrap_peaks, fit_tyre,
-                      peak_slip_angle)
+from .combined import combined_slip_factor
+from .estimator import EstimatorSettings
+from .tyrefit import (FitMode, FitSettings, PeakInterval, TyrePriors, bootstrap_peaks,
+                      combined_coefficient, fit_tyre, peak_slip_angle)
 
 __all__ = ["IdentifyOptions", "AxleSamples", "AxleFit", "Identification", "axle_samples",
            "fit_axle", "identify", "with_yaw_inertia"]
@@ -58,6 +62,8 @@ class IdentifyOptions:
     """Fewest usable rows."""
     min_slip_range: float = 0.015
     """Each axle's 99.5th percentile of |alpha| must reach this [rad] (excitation)."""
+    combined_slip: bool = True
+    """Fit each axle's combined-slip coefficient (needs a_x in the log; else c = 0)."""
     seed: int = 0
 
 
@@ -77,6 +83,8 @@ class AxleSamples:
     """Rows excluded for V_x < min_speed."""
     rows_high_ax: int
     """Rows excluded for |a_x| > max_longitudinal_acceleration (and not for speed)."""
+    longitudinal_acceleration: Array | None = None
+    """Smoothed a_x of the rows [m/s^2]; None when the log has none."""
 
 
 @dataclass(frozen=True)
@@ -100,6 +108,8 @@ class AxleFit:
     """The four-coefficient fit, kept for the report even when the priors were used."""
     free_rejected_reason: str
     """Why the free fit was not used ("" if it was)."""
+    combined_slip: float = 0.0
+    """Combined-slip coefficient c [s^2/m] (:mod:`.combined`; 0: not fitted)."""
 
     def to_dict(self) -> dict:
         """Plain dict for JSON."""
@@ -107,7 +117,7 @@ class AxleFit:
                "mode": self.mode.value, "rms_residual_n": self.rms_residual,
                "slip_range_rad": [self.slip_min, self.slip_max],
                "slip_abs_p995_rad": self.slip_abs_p995, "peak_force_n": self.peak_force,
-               "peak_slip_rad": self.peak_slip,
+               "peak_slip_rad": self.peak_slip, "combined_slip_s2_per_m": self.combined_slip,
                "free_fit": {"b": self.free_fit.b, "c": self.free_fit.c, "d": self.free_fit.d,
                             "e": self.free_fit.e},
                "free_fit_rejected": self.free_rejected_reason}
@@ -132,6 +142,12 @@ class Identification:
     friction_implied: float
     """(peak F_f + peak F_r) / (m g) of the fitted curves [-] (rests on the priors if used)."""
     options: IdentifyOptions
+
+    def filter_settings(self, base: EstimatorSettings = EstimatorSettings()) -> EstimatorSettings:
+        """``base`` with the identified combined-slip coefficients (what the estimator needs
+        besides the preset's model)."""
+        return replace(base, front_combined_slip=self.front.combined_slip,
+                       rear_combined_slip=self.rear.combined_slip)
 
 
 def _sample_period(t: Array, source: str) -> float:
@@ -163,6 +179,7 @@ def axle_samples(log: DrivingLog, vehicle: Vehicle, options: IdentifyOptions = I
     delta, v = smooth(log.steering_angle), smooth(log.longitudinal_speed)
     r, r_dot = smooth(log.yaw_rate), smooth(log.yaw_rate, 1)
     ay, beta = smooth(log.lateral_acceleration), smooth(log.sideslip_angle)
+    ax = None if log.longitudinal_acceleration is None else smooth(log.longitudinal_acceleration)
     m, iz = vehicle.mass, vehicle.yaw_inertia
     lf, lr, wb = vehicle.front_axle_distance, vehicle.rear_axle_distance, vehicle.wheelbase
     low = log.longitudinal_speed < options.min_speed
@@ -183,7 +200,8 @@ def axle_samples(log: DrivingLog, vehicle: Vehicle, options: IdentifyOptions = I
     return AxleSamples(t=log.t[keep], alpha_front=af[keep], alpha_rear=ar[keep],
                        force_front=ff[keep], force_rear=fr[keep], lateral_acceleration=ay[keep],
                        rows_total=log.size, rows_low_speed=int(low.sum()),
-                       rows_high_ax=int(high.sum()))
+                       rows_high_ax=int(high.sum()),
+                       longitudinal_acceleration=None if ax is None else ax[keep])
 
 
 def _free_rejection(tyre: Tyre, reach: float) -> str:
@@ -198,16 +216,20 @@ def _free_rejection(tyre: Tyre, reach: float) -> str:
 
 
 def fit_axle(alpha: Array, force: Array, options: IdentifyOptions, dt: float,
-             label: str) -> AxleFit:
-    """Fit one axle (step 5-6): free fit, checked; else the priors; bootstrap intervals."""
+             label: str, longitudinal_acceleration: Array | None = None) -> AxleFit:
+    """Fit one axle (step 5-6): free fit, checked; else the priors; bootstrap intervals. With
+    ``longitudinal_acceleration`` [m/s^2] per sample, the combined-slip coefficient too."""
     reach = float(np.percentile(np.abs(alpha), 99.5))
     if reach < options.min_slip_range:
         raise InputError(f"too little excitation to fit the {label} axle: 99.5 % of its slip "
                          f"angles are within {reach:.4f} rad (needs {options.min_slip_range:g})")
-    free, free_x = fit_tyre(alpha, force, FitMode.FREE, options.priors, options.fit)
+    ax = longitudinal_acceleration
+    free, free_x = fit_tyre(alpha, force, FitMode.FREE, options.priors, options.fit,
+                            longitudinal_acceleration=ax)
     reason = _free_rejection(free, reach)
     if reason:
-        tyre, x = fit_tyre(alpha, force, FitMode.PRIORS, options.priors, options.fit)
+        tyre, x = fit_tyre(alpha, force, FitMode.PRIORS, options.priors, options.fit,
+                           longitudinal_acceleration=ax)
         mode = FitMode.PRIORS
     else:
         tyre, x, mode = free, free_x, FitMode.FREE
@@ -215,12 +237,15 @@ def fit_axle(alpha: Array, force: Array, options: IdentifyOptions, dt: float,
     if options.bootstrap_replicates > 0:
         interval = bootstrap_peaks(alpha, force, mode, options.priors, options.fit, x,
                                    options.bootstrap_replicates,
-                                   int(round(options.bootstrap_block / dt)), options.seed)
-    res = tyre_force(tyre, alpha) - force
+                                   int(round(options.bootstrap_block / dt)), options.seed, ax)
+    c = combined_coefficient(x, mode)
+    model = tyre_force(tyre, alpha)
+    res = (model if ax is None else combined_slip_factor(c, ax) * model) - force
     return AxleFit(tyre=tyre, mode=mode, rms_residual=float(np.sqrt(np.mean(res ** 2))),
                    slip_min=float(alpha.min()), slip_max=float(alpha.max()), slip_abs_p995=reach,
                    peak_force=tyre_peak_force(tyre), peak_slip=peak_slip_angle(tyre),
-                   interval=interval, free_fit=free, free_rejected_reason=reason)
+                   interval=interval, free_fit=free, free_rejected_reason=reason,
+                   combined_slip=c)
 
 
 def identify(log: DrivingLog, vehicle: Vehicle, options: IdentifyOptions = IdentifyOptions()
@@ -233,8 +258,9 @@ def identify(log: DrivingLog, vehicle: Vehicle, options: IdentifyOptions = Ident
     """
     s = axle_samples(log, vehicle, options)
     dt = float(np.median(np.diff(log.t)))
-    front = fit_axle(s.alpha_front, s.force_front, options, dt, "front")
-    rear = fit_axle(s.alpha_rear, s.force_rear, options, dt, "rear")
+    ax = s.longitudinal_acceleration if options.combined_slip else None
+    front = fit_axle(s.alpha_front, s.force_front, options, dt, "front", ax)
+    rear = fit_axle(s.alpha_rear, s.force_rear, options, dt, "rear", ax)
     reached = float(np.percentile(np.abs(s.lateral_acceleration), 99.5)) / G
     implied = (front.peak_force + rear.peak_force) / (vehicle.mass * G)
     mu = float(min(max(round(reached, 3), 0.05), 2.0))

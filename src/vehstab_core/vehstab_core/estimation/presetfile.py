@@ -17,7 +17,10 @@ from ..errors import ConfigError, InputError
 from ..model.params import ModelParams, Preset, load_preset
 from .estimator import EstimatorSettings
 
-__all__ = ["write_preset", "estimator_settings"]
+__all__ = ["write_preset", "estimator_settings", "ZERO_ALLOWED"]
+
+ZERO_ALLOWED = ("front_combined_slip", "rear_combined_slip")
+"""Filter settings for which 0 is valid (combined slip off); every other one must be > 0."""
 
 _NODE_KEYS = ("state_topic", "diagnostics_topic", "frame_id", "input_reliability", "input_depth",
              "qos", "diagnostics_period", "inputs")
@@ -46,7 +49,8 @@ def write_preset(path: str | Path, params: ModelParams, name: str, template: Pre
 def estimator_settings(nodes: Mapping[str, Any]) -> EstimatorSettings:
     """The filter's settings from the ``estimator`` section of a preset's node settings
     (defaults for missing keys; the node's own keys, the node keys, skipped); raises
-    :class:`ConfigError` for an unknown key or a non-positive value."""
+    :class:`ConfigError` for an unknown key or a non-positive value (negative for
+    :data:`ZERO_ALLOWED`)."""
     section = nodes.get("estimator", {}) or {}
     if not isinstance(section, Mapping):
         raise ConfigError("estimator: expected a mapping")
@@ -57,8 +61,10 @@ def estimator_settings(nodes: Mapping[str, Any]) -> EstimatorSettings:
         raise ConfigError(f"estimator: unknown key(s) {', '.join(unknown)}")
     values = {}
     for key, value in section.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 \
-                or value == float("inf"):
-            raise ConfigError(f"estimator.{key}: must be a positive finite number, got {value!r}")
+        zero_ok = key in ZERO_ALLOWED
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not (value >= 0 if zero_ok else value > 0) or value == float("inf"):
+            kind = "non-negative" if zero_ok else "positive"
+            raise ConfigError(f"estimator.{key}: must be a {kind} finite number, got {value!r}")
         values[key] = float(value)
     return EstimatorSettings(**values)

@@ -42,7 +42,7 @@ class TuningResult:
 
 def _errors(params: ModelParams, settings: EstimatorSettings, log: DrivingLog):
     trace = run_estimator(params, settings, log.t, log.steering_angle, log.longitudinal_speed,
-                          log.yaw_rate, log.lateral_acceleration)
+                          log.yaw_rate, log.lateral_acceleration, log.longitudinal_acceleration)
     ok = np.isfinite(trace.sideslip_angle) & np.isfinite(log.sideslip_angle)
     return trace.sideslip_angle[ok] - log.sideslip_angle[ok], trace.sideslip_angle_stddev[ok]
 

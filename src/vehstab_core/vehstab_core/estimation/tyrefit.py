@@ -5,7 +5,9 @@ the force opposes the slip angle). ``scipy.optimize.least_squares`` with the ``s
 (scale ``force_scale``), so that the heavy tails of the force residuals (roll, bank, combined
 slip that the exclusion leaves in) do not pull the curve. Either all four coefficients are free
 (:attr:`FitMode.FREE`), or C and E are fixed to priors and only B and D fitted
-(:attr:`FitMode.PRIORS`), used where the data do not reach the axle's peak.
+(:attr:`FitMode.PRIORS`), used where the data do not reach the axle's peak. With the rows'
+longitudinal accelerations given, a combined-slip coefficient c (:mod:`.combined`) is fitted with
+the curve: F = k(c, a_x) F_Pacejka(alpha).
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ from scipy.optimize import brentq, least_squares
 from ..errors import InputError
 from ..model.params import Tyre
 from ..model.single_track import tyre_force, tyre_peak_force
+from .combined import MAX_COEFFICIENT, combined_slip_factor
 
-__all__ = ["FitMode", "TyrePriors", "FitSettings", "peak_slip_angle", "fit_tyre", "bootstrap_peaks",
-           "PeakInterval"]
+__all__ = ["FitMode", "TyrePriors", "FitSettings", "peak_slip_angle", "fit_tyre",
+           "combined_coefficient", "bootstrap_peaks", "PeakInterval"]
 
 Array = NDArray[np.float64]
 
@@ -96,12 +99,14 @@ def _initial(alpha: Array, force: Array, mode: FitMode, priors: TyrePriors) -> A
 
 
 def fit_tyre(alpha: Array, force: Array, mode: FitMode, priors: TyrePriors = TyrePriors(),
-             settings: FitSettings = FitSettings(), start: Array | None = None
-             ) -> tuple[Tyre, Array]:
+             settings: FitSettings = FitSettings(), start: Array | None = None,
+             longitudinal_acceleration: Array | None = None) -> tuple[Tyre, Array]:
     """Fit one axle's curve; returns (tyre, the optimiser's parameter vector).
 
     ``alpha`` [rad] and ``force`` [N] are matching samples; ``start`` warm-starts the optimiser
-    (the bootstrap passes the point estimate). Raises :class:`InputError` if the optimiser fails.
+    (the bootstrap passes the point estimate). With ``longitudinal_acceleration`` [m/s^2] (one
+    per sample) the last parameter is the combined-slip coefficient c [s^2/m]
+    (:func:`combined_coefficient` reads it). Raises :class:`InputError` if the optimiser fails.
     """
     d_hi = settings.max_peak_force
     if mode is FitMode.FREE:
@@ -109,17 +114,33 @@ def fit_tyre(alpha: Array, force: Array, mode: FitMode, priors: TyrePriors = Tyr
         hi = [_B_BOUNDS[1], _C_BOUNDS[1], d_hi, _E_BOUNDS[1]]
     else:
         lo, hi = [_B_BOUNDS[0], 10.0], [_B_BOUNDS[1], d_hi]
-    x0 = _initial(alpha, force, mode, priors) if start is None else np.asarray(start, float)
+    combined = longitudinal_acceleration is not None
+    if combined:
+        lo, hi = lo + [0.0], hi + [MAX_COEFFICIENT]
+    if start is not None:
+        x0 = np.asarray(start, float)
+    else:
+        x0 = _initial(alpha, force, mode, priors)
+        x0 = np.append(x0, 0.01) if combined else x0
     x0 = np.clip(x0, np.asarray(lo) + 1e-9, np.asarray(hi) - 1e-9)
 
     def residual(p: Array) -> Array:
-        return tyre_force(_tyre(p, mode, priors), alpha) - force
+        f = tyre_force(_tyre(p, mode, priors), alpha)
+        if combined:
+            f = combined_slip_factor(float(p[-1]), longitudinal_acceleration) * f
+        return f - force
 
     sol = least_squares(residual, x0, bounds=(lo, hi), loss="soft_l1",
                         f_scale=settings.force_scale, x_scale="jac")
     if not sol.success:
         raise InputError(f"tyre fit did not converge: {sol.message}")
     return _tyre(sol.x, mode, priors), sol.x
+
+
+def combined_coefficient(x: Array, mode: FitMode) -> float:
+    """The combined-slip coefficient c [s^2/m] of a :func:`fit_tyre` parameter vector (0 if
+    none was fitted)."""
+    return float(x[-1]) if len(x) == (4 if mode is FitMode.FREE else 2) + 1 else 0.0
 
 
 @dataclass(frozen=True)
@@ -142,7 +163,8 @@ class PeakInterval:
 
 def bootstrap_peaks(alpha: Array, force: Array, mode: FitMode, priors: TyrePriors,
                     settings: FitSettings, start: Array, replicates: int, block_length: int,
-                    seed: int = 0) -> PeakInterval:
+                    seed: int = 0, longitudinal_acceleration: Array | None = None
+                    ) -> PeakInterval:
     """Moving-block bootstrap of the fit (blocks of consecutive rows keep the residuals'
     autocorrelation at 100 Hz); 95 % percentile intervals of peak force and peak slip."""
     n = alpha.size
@@ -153,7 +175,8 @@ def bootstrap_peaks(alpha: Array, force: Array, mode: FitMode, priors: TyrePrior
     for _ in range(replicates):
         starts = rng.integers(0, n - block_length + 1, size=blocks)
         idx = (starts[:, None] + np.arange(block_length)[None, :]).ravel()[:n]
-        tyre, _ = fit_tyre(alpha[idx], force[idx], mode, priors, settings, start)
+        ax = None if longitudinal_acceleration is None else longitudinal_acceleration[idx]
+        tyre, _ = fit_tyre(alpha[idx], force[idx], mode, priors, settings, start, ax)
         forces.append(tyre_peak_force(tyre))
         slips.append(peak_slip_angle(tyre))
     f, s = np.asarray(forces), np.asarray(slips)
