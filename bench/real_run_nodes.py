@@ -22,6 +22,10 @@ nodes").
    fraction within 1 and 2 sigma (whole run and the held-out 300-425 s), and the monitor's levels
    (overall and in the hardest corners). Printed and written to
    ``bench/results/real_run_nodes.json``.
+4. ``--figures IMG_DIR``: the operating points (V_x, delta) over the identified region and beta,
+   level and basin distance over time (PNG); ``--rerun``: the recording as a rerun file
+   ``DIR/real_run_nodes.rrd`` (``vehstab rerun`` with the region's overlays);
+   ``--from-recording MCAP`` redoes 3-4 from an earlier run without starting the nodes.
 
 The data are read from the path given (never copied into the repository).
 """
@@ -167,7 +171,7 @@ def _stamp(msg) -> float:
 
 def read_recording(path: Path) -> tuple[dict[int, tuple[float, float]], list[tuple]]:
     """Estimated states by stamp [ns] -> (beta, sigma); statuses as (source stamp, level,
-    steering margin [rad])."""
+    steering margin [rad], basin distance [-])."""
     from vehstab_core.logs.reader import open_log
 
     states, statuses = {}, []
@@ -179,7 +183,7 @@ def read_recording(path: Path) -> tuple[dict[int, tuple[float, float]], list[tup
                 states[ns] = (msg.sideslip_angle, msg.sideslip_angle_stddev)
             else:
                 statuses.append((_stamp(msg.source_stamp), LEVELS[msg.level],
-                                 msg.steering_margin))
+                                 msg.steering_margin, msg.basin_distance))
     return states, statuses
 
 
@@ -202,17 +206,80 @@ def _errors(rows, states, window=None) -> dict[str, float]:
 
 def summarise(rows, states, statuses) -> dict:
     """The figures of the run (see the module docstring)."""
-    levels = Counter(level for _, level, _ in statuses)
+    levels = Counter(level for _, level, _, _ in statuses)
     corners = {}
     for lo, hi in CORNERS:
-        inside = [(level, m) for t, level, m in statuses if lo <= t < hi]
-        margins = [m for _, m in inside if math.isfinite(m)]
-        corners[f"{lo:g}-{hi:g}s"] = {"levels": dict(Counter(lv for lv, _ in inside)),
-                                      "min_steering_margin_rad": min(margins, default=None)}
+        inside = [(level, m, b) for t, level, m, b in statuses if lo <= t < hi]
+        margins = [m for _, m, _ in inside if math.isfinite(m)]
+        basins = [b for _, _, b in inside if math.isfinite(b)]
+        corners[f"{lo:g}-{hi:g}s"] = {"levels": dict(Counter(lv for lv, _, _ in inside)),
+                                      "min_steering_margin_rad": min(margins, default=None),
+                                      "min_basin_distance": min(basins, default=None)}
     return {"rows": len(rows), "estimated_states": len(states), "statuses": len(statuses),
             "whole_run": _errors(rows, states),
             "held_out_300_425s": _errors(rows, states, HELD_OUT),
             "levels": dict(levels), "hardest_corners": corners}
+
+
+def plot_run(rows, states, statuses, region_path: Path, img: Path) -> list[Path]:
+    """Figures of the node run: the operating points (V_x, delta) over the identified region,
+    and beta, the level and the basin distance over time (docs/real_run.md)."""
+    from vehstab_core.analysis.limits import grip_limit
+    from vehstab_core.region.batch import assess_batch
+    from vehstab_core.region.table import load_region
+    from vehstab_core.viz.canvas import new_figure, save_figure
+
+    region = load_region(region_path)
+    t = np.array([float(r["t"]) for r in rows])
+    v = np.array([float(r["longitudinal_speed"]) for r in rows])
+    d = np.array([float(r["steering_angle"]) for r in rows])
+    level_of = {round(st[0], 6): st for st in statuses}
+    lv = np.array([LEVELS.index(level_of[round(x, 6)][1]) if round(x, 6) in level_of else -1
+                   for x in t])
+    vg, dg = np.meshgrid(np.linspace(v.min() * 0.9, v.max() * 1.05, 70), np.linspace(-0.3, 0.3, 81))
+    ok = assess_batch(region, dg, vg, 0.0, 0.0).level.reshape(dg.shape) != 3  # 3 = UNSTABLE
+    fig = new_figure((7, 4.5))
+    ax = fig.add_subplot()
+    ax.contourf(vg, dg, ok, levels=[-0.5, 0.5, 1.5], colors=["#f4c7c3", "#e6f2e6"])
+    for k, colour in ((0, "tab:green"), (1, "tab:orange"), (2, "tab:purple"), (3, "tab:red")):
+        sel = lv == k
+        if sel.any():
+            ax.plot(v[sel], d[sel], ".", ms=1.5, color=colour, label=f"{LEVELS[k]} ({sel.sum()})")
+    speeds = np.linspace(max(v.min(), 10.0), v.max(), 8)
+    grip = [grip_limit(region.params, float(x)) for x in speeds]
+    ax.plot(speeds, [g.steering_angle for g in grip], "k--", lw=1,
+            label="grip limit (largest steady a_y; mirrored)")
+    ax.plot(speeds, [-g.steering_angle for g in grip], "k--", lw=1)
+    ax.set_xlabel("V_x [m/s]")
+    ax.set_ylabel("steering angle delta [rad]")
+    ax.set_title("operating points of the run over the identified region\n(green: a stable "
+                 "equilibrium exists, red: none)")
+    ax.legend(fontsize="small", markerscale=6)
+    img.mkdir(parents=True, exist_ok=True)
+    out = [img / "nodes_operating_points.png", img / "nodes_levels_over_time.png"]
+    save_figure(fig, out[0], dpi=110)
+    fig = new_figure((9, 6))
+    a1, a2, a3 = (fig.add_subplot(3, 1, k) for k in (1, 2, 3))
+    ns = np.array([int(round(x * 1e9)) for x in t])
+    est = np.array([states.get(n, (math.nan, math.nan))[0] for n in ns])
+    a1.plot(t, [float(r["sideslip_angle_reference"]) for r in rows], lw=0.7, label="measured")
+    a1.plot(t, est, lw=0.7, label="estimated (estimator node)")
+    a1.set_ylabel("beta [rad]")
+    a1.legend(fontsize="small")
+    a2.step(t, lv, where="post", lw=0.7)
+    a2.set_yticks(range(4), LEVELS[:4])
+    a2.set_ylim(-0.5, 3.5)
+    st_t = np.array([x[0] for x in statuses])
+    a3.plot(st_t, [x[3] for x in statuses], lw=0.7)
+    a3.set_ylabel("basin distance [-]")
+    a3.set_xlabel("t [s]")
+    for a in (a1, a2, a3):
+        for lo, hi in CORNERS:
+            a.axvspan(lo, hi, color="0.9")
+        a.grid(True, alpha=0.3)
+    a1.set_title("the run through estimator and monitor nodes (grey: the hardest corners)")
+    save_figure(fig, out[1], dpi=110)
+    return out
 
 
 def main(argv=None) -> int:
@@ -229,6 +296,13 @@ def main(argv=None) -> int:
                     help="only write DIR/sensors.mcap of the rows with t in [T0, T1) s and no "
                     "friction topic (how src/vehstab_core/test/data/sideslip_run_sample.mcap "
                     "was made), then stop")
+    ap.add_argument("--figures", type=Path, default=None, metavar="IMG_DIR",
+                    help="also draw the run's figures there (docs/img/real_run)")
+    ap.add_argument("--rerun", action="store_true",
+                    help="also convert the recording to a rerun file DIR/real_run_nodes.rrd "
+                    "(with the region's overlays)")
+    ap.add_argument("--from-recording", type=Path, default=None, metavar="MCAP",
+                    help="do not run the nodes: summarise (and draw) this earlier recording")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     sensors = args.out / "sensors.mcap"
@@ -241,11 +315,23 @@ def main(argv=None) -> int:
     from vehstab_core.model.params import load_preset
 
     mu = None if args.unknown_friction else load_preset(args.config).model.road.mu
-    rows = write_sensor_mcap(args.csv, sensors, mu)
-    print(f"wrote {sensors} ({len(rows)} rows x 3 topics)")
-    recording = run_nodes(args.config.resolve(), args.region.resolve(), sensors, args.out,
-                          args.rate, mu is not None)
+    if args.from_recording is None:
+        rows = write_sensor_mcap(args.csv, sensors, mu)
+        print(f"wrote {sensors} ({len(rows)} rows x 3 topics)")
+        recording = run_nodes(args.config.resolve(), args.region.resolve(), sensors, args.out,
+                              args.rate, mu is not None)
+    else:
+        rows, recording = np.genfromtxt(args.csv, delimiter=",", names=True), args.from_recording
     states, statuses = read_recording(recording)
+    if args.figures is not None:
+        for path in plot_run(rows, states, statuses, args.region, args.figures):
+            print(f"wrote {path}")
+    if args.rerun:
+        rrd = args.out / "real_run_nodes.rrd"
+        subprocess.run([sys.executable, "-m", "vehstab_core.cli", "rerun", str(recording),
+                        "--save", str(rrd), "--region", str(args.region), "--config",
+                        str(args.config)], check=True, timeout=1800)
+        print(f"wrote {rrd} ({rrd.stat().st_size} bytes)")
     result = {"csv": args.csv.name, "replay_rate": args.rate, "recording": recording.name,
               "friction": "unknown (worst case)" if mu is None else mu,
               **summarise(rows, states, statuses)}
