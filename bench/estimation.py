@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Bench of identification and sideslip estimation on the real run: bench/results/estimation.json.
 
-    python3 bench/estimation.py RUN_DIR [--bootstrap N] [--no-figures]
+    python3 bench/estimation.py RUN_DIR [--bootstrap N] [--no-figures] [--attempts] [--joint]
     VEHSTAB_SIDESLIP_RUN=RUN_DIR python3 bench/estimation.py
 
 RUN_DIR holds ``run_150_425s.csv`` (the public run of MBDS/sideslip-angle-vehicle-estimation,
@@ -15,7 +15,10 @@ computed on the tuning part) runs over the same rows.
 Figures: ``beta_rmse_rad``, ``beta_max_error_rad``, ``beta_within_1sigma``,
 ``beta_within_2sigma`` (held-out), ``baseline_beta_rmse_rad`` (held-out), ``estimate_us_p50`` /
 ``estimate_us_p99`` (time.perf_counter around each step over the held-out rows), the identified
-tyres and the fit report. Targets (issue 15): rmse <= 0.005 rad and <= baseline / 3,
+tyres (with their combined-slip coefficients) and the fit report; the chosen settings without
+the measured a_x (what the estimator node does); the friction state on the run (where it is
+observable); with ``--attempts`` the first-round filter (no combined slip) re-identified and
+re-tuned the same way. Targets (issue 15): rmse <= 0.005 rad and <= baseline / 3,
 within_2sigma >= 0.9, p99 <= 100 us; nothing asserts on them. Figures go to docs/img/real_run/.
 """
 

@@ -122,31 +122,35 @@ def _wait_for_line(log: Path, text: str, timeout: float) -> None:
     raise SystemExit(f"no {text!r} in {log} after {timeout:g} s")
 
 
-def _start(lib: Path, name: str, *args: str, log: Path) -> subprocess.Popen:
-    return subprocess.Popen([str(lib / name), *args], stdout=log.open("w"),
+def _node(name: str) -> list[str]:
+    """The command of node ``name``: its module run by this interpreter, so that the
+    vehstab_ros and vehstab_core on this process's path run (a worktree's, not an older
+    install's)."""
+    return [sys.executable, "-m", f"vehstab_ros.{name}"]
+
+
+def _start(name: str, *args: str, log: Path) -> subprocess.Popen:
+    return subprocess.Popen([*_node(name), *args], stdout=log.open("w"),
                             stderr=subprocess.STDOUT)
 
 
 def run_nodes(config: Path, region: Path, sensors: Path, out: Path, rate: float,
               known_friction: bool) -> Path:
     """Estimator, monitor and recorder as processes, the replay of ``sensors``; the recording."""
-    from ament_index_python.packages import get_package_prefix
-
-    lib = Path(get_package_prefix("vehstab_ros")) / "lib" / "vehstab_ros"
     ros = ["--ros-args", "--params-file", str(config), "--params-file",
            str(_params_file(out, region, known_friction))]
     rec_dir = out / "recording"
-    procs = [
-        _start(lib, "recorder", *ros, "-p", "recorder.topics:=[/vehstab/state, "
-               "/vehstab/stability]", "-p", f"recorder.output_dir:={rec_dir}",
-               "-p", "recorder.queue_depth:=10000", log=out / "recorder.log"),
-        _start(lib, "monitor", *ros, log=out / "monitor.log"),
-        _start(lib, "estimator", *ros, log=out / "estimator.log")]
+    procs = []
     try:
+        procs.append(_start("recorder", *ros, "-p", "recorder.topics:=[/vehstab/state, "
+                            "/vehstab/stability]", "-p", f"recorder.output_dir:={rec_dir}",
+                            "-p", "recorder.queue_depth:=10000", log=out / "recorder.log"))
+        procs.append(_start("monitor", *ros, log=out / "monitor.log"))
+        procs.append(_start("estimator", *ros, log=out / "estimator.log"))
         _wait_for_line(out / "monitor.log", "subscribing", 300.0)  # region and basins loaded
         topics = ["/steering_angle", "/odom", "/imu"] + (["/road_friction"] if known_friction
                                                           else [])
-        subprocess.run([str(lib / "replay"), str(sensors), "--rate", str(rate), "--topics",
+        subprocess.run([*_node("replay"), str(sensors), "--rate", str(rate), "--topics",
                         *topics, "--wait-for-subscriber", "/imu"],
                        check=True, stdout=(out / "replay.log").open("w"),
                        stderr=subprocess.STDOUT, timeout=3600)

@@ -5,9 +5,11 @@ model/single_track.py); s is a random walk starting at the preset's mu. Observab
 linear range of the tyres F_i = s C_i alpha_i, so s trades against the slip angles and any error
 of the identified cornering stiffnesses would read as a friction change: the road's friction is
 not observable there. Near an axle's peak the force hardly depends on the slip angle (F ~ s D),
-and the measured a_y gives s. So s is updated only while an axle is *excited*: its local slope
-|dF/dalpha| at the estimated slip angle is below ``excitation_slope_ratio`` of its cornering
-stiffness. Otherwise s is held as a known parameter (its Jacobian columns are zero, so beta and r
+and the measured a_y gives s. So s is updated only while an axle is *excited*: its estimated slip
+angle is at least ``excitation_slip_ratio`` of the slip angle of its curve's peak (a curve without
+a peak, C <= 1, never excites). Where the identification fixed the curve's shape by priors the
+peak lies beyond the identified data, so an excitation then also means leaving what the data
+covered, and the estimate rests on the prior shape (docs/real_run.md). Otherwise s is held as a known parameter (its Jacobian columns are zero, so beta and r
 are filtered exactly as by :class:`.estimator.SideslipEstimator`) and its variance grows by the
 process noise. mu is reported with its 1-sigma while that is at most ``max_reported_stddev``
 after an excitation; otherwise it is NaN with status :attr:`FrictionStatus.UNOBSERVABLE`.
@@ -19,9 +21,9 @@ import math
 from dataclasses import dataclass
 
 from ..model.params import ModelParams
-from ..model.single_track import tyre_jet_scalar
 from .estimator import (EstimatorSettings, EstimatorStatus, FrictionStatus, SideslipEstimate,
                         SideslipEstimator)
+from .tyrefit import peak_slip_angle
 
 __all__ = ["FrictionSettings", "FrictionEstimator"]
 
@@ -34,8 +36,8 @@ class FrictionSettings:
     """Random-walk density of s = mu / mu_ref [1/sqrt(s)]."""
     initial_stddev: float = 0.3
     """1-sigma of s before any excitation [-]."""
-    excitation_slope_ratio: float = 0.3
-    """An axle informs s while |dF/dalpha| <= this x its cornering stiffness [-] (near its peak)."""
+    excitation_slip_ratio: float = 0.7
+    """An axle informs s while |alpha| >= this x its peak slip angle [-] (near its peak)."""
     max_reported_stddev: float = 0.1
     """mu is reported while its 1-sigma is at most this [-]."""
     min_scale: float = 0.05
@@ -65,8 +67,8 @@ class FrictionEstimator(SideslipEstimator):
         self.friction = friction
         self._mu_ref = params.road.mu_ref
         self._s0 = self._s
-        self._stiff = (abs(self._tf.b * self._tf.c * self._tf.d),
-                       abs(self._tr.b * self._tr.c * self._tr.d))
+        k = friction.excitation_slip_ratio
+        self._gate = (k * peak_slip_angle(self._tf), k * peak_slip_angle(self._tr))
         self._big = _diag(0.0, 0.0, friction.initial_stddev ** 2)
         self._informed = False
         self.excited = False
@@ -92,10 +94,8 @@ class FrictionEstimator(SideslipEstimator):
 
     def _excitation(self, delta: float, v: float) -> bool:
         b, r = self._x
-        _, dff = tyre_jet_scalar(self._tf, b + self._lf * r / v - delta, 1)
-        _, dfr = tyre_jet_scalar(self._tr, b - self._lr * r / v, 1)
-        k = self.friction.excitation_slope_ratio
-        return abs(dff) <= k * self._stiff[0] or abs(dfr) <= k * self._stiff[1]
+        return (abs(b + self._lf * r / v - delta) >= self._gate[0]
+                or abs(b - self._lr * r / v) >= self._gate[1])
 
     def _predict(self, dt: float, delta: float, v: float) -> None:
         st = self.settings
