@@ -14,10 +14,11 @@ nodes").
    (the level the run reached) as a constant ``std_msgs/Float64`` on ``/road_friction``, the
    estimator's friction input (``--unknown-friction``: none, and the monitor takes its worst
    case).
-2. The installed ``estimator`` (profile ``odometry+imu`` without its lateral velocity input; model
-   and tuned filter settings from ``--config``) and ``monitor`` (on the estimator's VehicleState,
-   region ``--region``) run as processes, a ``recorder`` records their outputs, and ``replay``
-   plays the MCAP at ``--rate`` times real time.
+2. The ``estimator`` (profile ``odometry+imu`` without its lateral velocity input; model and
+   tuned filter settings from ``--config``) and ``monitor`` (on the estimator's VehicleState,
+   region ``--region``) run as processes (``python -m vehstab_ros.NODE`` with this interpreter,
+   so the vehstab_ros and vehstab_core on the path run; ROS sourced), a ``recorder`` records
+   their outputs, and ``replay`` plays the MCAP at ``--rate`` times real time.
 3. The recorded states are joined with the CSV's measured beta by stamp: RMS and max error, the
    fraction within 1 and 2 sigma (whole run and the held-out 300-425 s), and the monitor's levels
    (overall and in the hardest corners). Printed and written to
@@ -237,7 +238,8 @@ def plot_run(rows, states, statuses, region_path: Path, img: Path) -> list[Path]
     t = np.array([float(r["t"]) for r in rows])
     v = np.array([float(r["longitudinal_speed"]) for r in rows])
     d = np.array([float(r["steering_angle"]) for r in rows])
-    level_of = {round(st[0], 6): st for st in statuses}
+    # assessed levels only: the STALE status after the last state carries that state's stamp
+    level_of = {round(st[0], 6): st for st in statuses if st[1] in LEVELS[:4]}
     lv = np.array([LEVELS.index(level_of[round(x, 6)][1]) if round(x, 6) in level_of else -1
                    for x in t])
     vg, dg = np.meshgrid(np.linspace(v.min() * 0.9, v.max() * 1.05, 70), np.linspace(-0.3, 0.3, 81))

@@ -46,7 +46,7 @@ def _run(mu: float, amplitude: float, seconds: float = 25.0, speed: float = 20.0
 
 
 def test_friction_converges_to_the_true_mu_on_a_run_that_reaches_the_front_peak():
-    rows, beta = _run(mu=0.7, amplitude=0.09)  # both axles pass their peaks (a limit drift)
+    rows, beta = _run(mu=0.7, amplitude=0.095)  # both axles pass their peaks (a drift)
     trace = run_estimator(CAR, FILTER, *rows, estimator=FrictionEstimator(CAR, FILTER))
     reported = np.isfinite(trace.friction_coefficient)
     assert reported[-500:].all()

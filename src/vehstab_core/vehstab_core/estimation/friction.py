@@ -36,7 +36,7 @@ class FrictionSettings:
     """Random-walk density of s = mu / mu_ref [1/sqrt(s)]."""
     initial_stddev: float = 0.3
     """1-sigma of s before any excitation [-]."""
-    excitation_slip_ratio: float = 0.7
+    excitation_slip_ratio: float = 0.9
     """An axle informs s while |alpha| >= this x its peak slip angle [-] (near its peak)."""
     max_reported_stddev: float = 0.1
     """mu is reported while its 1-sigma is at most this [-]."""

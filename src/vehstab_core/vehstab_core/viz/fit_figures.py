@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.single_track import tyre_force
+from ..estimation.combined import combined_slip_factor
 from ..estimation.identify import Identification
 from .canvas import new_figure
 
@@ -28,8 +29,9 @@ def plot_fit(idn: Identification, directory: str | Path) -> list[Path]:
         ax.scatter(a, f, s=1, alpha=0.3, color="0.5", label="data (rigid-body forces)")
         grid = np.linspace(-1.3 * np.abs(a).max(), 1.3 * np.abs(a).max(), 300)
         ax.plot(grid, tyre_force(fit.tyre, grid), "C3", lw=2,
-                label=f"fit ({fit.mode.value}): B={fit.tyre.b:.3g} C={fit.tyre.c:.3g} "
-                      f"D={fit.tyre.d:.4g} E={fit.tyre.e:.3g}")
+                label=f"fit ({fit.mode.value}) at a_x = 0: B={fit.tyre.b:.3g} "
+                      f"C={fit.tyre.c:.3g} D={fit.tyre.d:.4g} E={fit.tyre.e:.3g}, "
+                      f"c={fit.combined_slip:.3g} s^2/m")
         ax.axvspan(-fit.slip_abs_p995, fit.slip_abs_p995, color="C0", alpha=0.07)
         ax.set_xlabel(f"{name} slip angle [rad]")
         ax.set_ylabel("lateral axle force [N]")
@@ -40,8 +42,10 @@ def plot_fit(idn: Identification, directory: str | Path) -> list[Path]:
     fig = new_figure((11, 4))
     ax = fig.add_subplot(1, 1, 1)
     for name, a, f, fit in axles:
-        ax.plot(s.t, tyre_force(fit.tyre, a) - f, ".", ms=1, label=f"{name}: RMS "
-                f"{fit.rms_residual:.0f} N")
+        model = tyre_force(fit.tyre, a)
+        if s.longitudinal_acceleration is not None and fit.combined_slip > 0.0:
+            model = combined_slip_factor(fit.combined_slip, s.longitudinal_acceleration) * model
+        ax.plot(s.t, model - f, ".", ms=1, label=f"{name}: RMS {fit.rms_residual:.0f} N")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("force residual (fit - data) [N]")
     ax.legend(markerscale=8)
