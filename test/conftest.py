@@ -43,3 +43,36 @@ def ros_context() -> Iterator[object]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def probe() -> Iterator[object]:
+    """A :class:`log_nodes.RecordingProbe` (a node on a context of its own that records what its
+    subscriptions receive), closed after the test. test_faults.py and test_recorder.py override
+    it with probes of their own."""
+    from log_nodes import RecordingProbe  # after the environment check: it imports rclpy
+
+    with RecordingProbe() as recording:
+        yield recording
+
+
+@pytest.fixture
+def processes(tmp_path: Path) -> Iterator[object]:
+    """``processes(name, *ros_arguments, args=(), env=None, sigint_ignored=False)`` starts the
+    installed executable ``name`` as ``name *args --ros-args *ros_arguments`` in ``tmp_path``
+    (its output in ``tmp_path/<name>-<n>.log``) and returns its :class:`log_nodes.Proc`; every
+    process still running after the test is killed."""
+    from log_nodes import Proc
+
+    started: list[Proc] = []
+
+    def start(name: str, *ros_arguments: str, args: tuple[str, ...] = (),
+              env: dict[str, str] | None = None, sigint_ignored: bool = False) -> Proc:
+        log = tmp_path / f"{name}-{len(started)}.log"
+        started.append(Proc(name, [*args, "--ros-args", *ros_arguments], log, tmp_path, env=env,
+                            sigint_ignored=sigint_ignored))
+        return started[-1]
+
+    yield start
+    for proc in started:
+        proc.kill()

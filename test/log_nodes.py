@@ -1,5 +1,7 @@
-"""Helpers of the ROS tests: installed executables as subprocesses (:class:`Proc`), the test's
-own node (:class:`ProbeNode`), waiting on conditions.
+"""Helpers of the ROS tests (the one place for them: no test module imports another): installed
+executables as subprocesses (:class:`Proc`, :func:`started`; the ``processes`` fixture of
+conftest.py), the test's own node (:class:`ProbeNode`, :class:`RecordingProbe`), parameters on
+the command line (:func:`ros_args`, :func:`p`), waiting on conditions.
 
 Every process is started from ``install/vehstab_ros/lib/vehstab_ros/<exe>`` (what ``ros2 run``
 execs), with its output in a file, and stopped by the test (SIGINT, SIGTERM or SIGKILL) by its pid.
@@ -8,6 +10,7 @@ Waiting is always on a condition with a deadline (:func:`wait_for`), never a bar
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -16,12 +19,15 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import rclpy
 from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from vehstab_ros.qos import control_loop_qos
 from vehstab_ros.recorder import STATUS_TASK
+from vehstab_ros.waiting import spin_until
 
 TIMEOUT_S = 30.0
 
@@ -32,15 +38,21 @@ def executable(name: str) -> Path:
 
 
 class Proc:
-    """A started executable: its Popen and the file holding its stdout and stderr."""
+    """A started executable: its Popen and the file holding its stdout and stderr.
 
-    def __init__(self, name: str, args: Sequence[str], log: Path, cwd: Path) -> None:
+    ``env``: the environment of the process (default: this one's). ``sigint_ignored``: started
+    the way a non-interactive shell starts a background job (``cmd &``), SIGINT ignored.
+    """
+
+    def __init__(self, name: str, args: Sequence[str], log: Path, cwd: Path,
+                 env: dict[str, str] | None = None, sigint_ignored: bool = False) -> None:
         self.name = name
         self.log = log
-        self._out = open(log, "w")  # noqa: SIM115 - closed in stop()
+        self._out = open(log, "w")  # noqa: SIM115 - closed in stop(), wait() or kill()
         self.popen = subprocess.Popen([str(executable(name)), *args], stdout=self._out,
                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      cwd=cwd, start_new_session=True)
+                                      cwd=cwd, env=env, start_new_session=True,
+                                      preexec_fn=_ignore_sigint if sigint_ignored else None)
 
     @property
     def output(self) -> str:
@@ -72,6 +84,30 @@ class Proc:
         finally:
             self._out.close()
 
+    def wait_for_output(self, pattern: str, timeout_s: float = TIMEOUT_S) -> bool:
+        """True once a line of the output matches the regular expression ``pattern``; False if
+        the process exits or ``timeout_s`` passes without one."""
+        rx = re.compile(pattern, re.MULTILINE)
+        deadline = time.monotonic() + timeout_s
+        while not rx.search(self.output):
+            if not self.alive():  # all it will ever print is in the file now
+                return rx.search(self.output) is not None
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)  # polling a log, not waiting for an effect
+        return True
+
+    def kill(self) -> None:
+        """SIGKILL if still running (a test that did not stop it), and close the log."""
+        if self.alive():
+            self.popen.kill()
+            self.popen.wait(timeout=TIMEOUT_S)
+        self._out.close()
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
 
 @contextmanager
 def started(name: str, args: Sequence[str], tmp_path: Path, tag: str = "") -> Iterator[Proc]:
@@ -81,10 +117,7 @@ def started(name: str, args: Sequence[str], tmp_path: Path, tag: str = "") -> It
     try:
         yield proc
     finally:
-        if proc.alive():
-            proc.popen.kill()
-            proc.popen.wait(timeout=TIMEOUT_S)
-        proc._out.close()
+        proc.kill()
 
 
 class ProbeNode:
@@ -124,6 +157,31 @@ class ProbeNode:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class RecordingProbe(ProbeNode):
+    """A test node on an rclpy context of its own, with subscriptions that record every message
+    (``received[topic]``, in arrival order). Use it as a context manager (or call :meth:`close`)."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        super().__init__("probe", self.context, watch_recorder=False)
+        self.received: dict[str, list] = {}
+
+    def subscribe(self, msg_type: Any, topic: str, depth: int = 10000,
+                  reliability: str = "reliable") -> Any:
+        self.received[topic] = []
+        return self.node.create_subscription(msg_type, topic, self.received[topic].append,
+                                             control_loop_qos(reliability, depth))
+
+    def until(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``condition()`` or ``timeout`` [s]; whether it came true."""
+        return spin_until(self.executor, condition, timeout)
+
+    def close(self) -> None:
+        super().close()
+        rclpy.try_shutdown(context=self.context)
 
 
 def wait_for(condition: Callable[[], bool], timeout_s: float = TIMEOUT_S,
@@ -166,6 +224,11 @@ def ros_args(**params: Any) -> list[str]:
             text = str(value)
         out += ["-p", f"{name}:={text}"]
     return out
+
+
+def p(name: str, value: Any) -> list[str]:
+    """``-p name:=value`` (the value as ``str`` gives it), for after a ``--ros-args``."""
+    return ["-p", f"{name}:={value}"]
 
 
 def environment_ok() -> bool:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 import secrets
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -19,28 +17,7 @@ from vehstab_msgs.msg import VehicleState  # noqa: E402
 from vehstab_ros.messages import seconds_to_stamp  # noqa: E402
 from vehstab_ros.qos import control_loop_qos  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_nodes import Probe, Process, p  # noqa: E402
-
-
-@pytest.fixture
-def probe():
-    pr = Probe()
-    yield pr
-    pr.close()
-
-
-@pytest.fixture
-def processes():
-    started: list[Process] = []
-
-    def start(name: str, *args, **kwargs) -> Process:
-        started.append(Process(name, *args, **kwargs))
-        return started[-1]
-
-    yield start
-    for proc in started:
-        proc.kill()
+from log_nodes import p  # noqa: E402
 
 
 def _estimator_args(ns: str, **inputs) -> list[str]:
@@ -94,7 +71,7 @@ def test_simulated_car_to_estimated_states(probe, processes):
     assert peak > 0.01 and len(errors) >= 90  # a manoeuvre that moves beta
     assert max(errors) < 0.1 * peak, (max(errors), peak)
     assert max(errors) < 3 * max(sigmas)
-    assert est.interrupt() == 0, est.output
+    assert est.stop() == 0, est.output
 
 
 def _diagnostic(probe, topic: str, accept, timeout: float = 20.0) -> DiagnosticStatus:
@@ -156,7 +133,7 @@ def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, process
     assert status.message == f"INVALID: input yaw_rate ({ns}/imu angular_velocity.z): value nan"
     assert status.name == "estimator: sideslip estimator"
     until_state(0.1, lambda s: math.isfinite(s.sideslip_angle))  # and back
-    assert est.interrupt() == 0, est.output
+    assert est.stop() == 0, est.output
 
 
 @pytest.mark.parametrize("args, message", [

@@ -36,8 +36,7 @@ from vehstab_ros.messages import seconds_to_stamp  # noqa: E402
 from vehstab_ros.qos import control_loop_qos  # noqa: E402
 from vehstab_ros.settings import SettingsError  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_nodes import Probe, Process, p  # noqa: E402
+from log_nodes import p  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 INTERFACES = REPO / "test" / "interfaces"
@@ -45,26 +44,6 @@ PRESET = load_preset(REPO / "config" / "vehicle.yaml")
 
 
 # ---- fixtures --------------------------------------------------------------------------------
-
-@pytest.fixture
-def probe():
-    pr = Probe()
-    yield pr
-    pr.close()
-
-
-@pytest.fixture
-def processes():
-    started: list[Process] = []
-
-    def start(*args, name: str = "monitor", **kwargs) -> Process:
-        started.append(Process(name, *args, **kwargs))
-        return started[-1]
-
-    yield start
-    for proc in started:
-        proc.kill()
-
 
 @pytest.fixture(scope="module")
 def region_path(tmp_path_factory) -> Path:
@@ -194,7 +173,7 @@ def _expected(region, delta, vx, beta, r):
 def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
     ns = f"/t{secrets.token_hex(4)}"
     # the steering angle as the hand-wheel angle in position[1] of a JointState, ratio 15
-    monitor = processes(*_monitor_args(ns, region_path), *_remapped(
+    monitor = processes("monitor", *_monitor_args(ns, region_path), *_remapped(
         "odometry+imu", ns, **{"steering_angle.topic": f"{ns}/joints",
                                "steering_angle.type": "sensor_msgs/msg/JointState",
                                "steering_angle.field": "position[1]",
@@ -238,7 +217,7 @@ def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
                          lambda s: s.level == Level.STALE and "is late" in s.reason)
     assert f"input longitudinal_speed ({ns}/odom twist.twist.linear.x) is late" in late.reason
     assert "yaw_rate" not in late.reason and "steering_angle" not in late.reason
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.stop() == 0, monitor.output
 
 
 @pytest.mark.parametrize("changes, message", [
@@ -260,7 +239,7 @@ def test_wrong_types_and_paths_are_refused_naming_the_parameter(changes, message
 
 
 def test_the_monitor_refuses_a_wrong_field_path_at_start(processes, region_path):
-    monitor = processes(*_monitor_args("/x", region_path),
+    monitor = processes("monitor", *_monitor_args("/x", region_path),
                         *_remapped("odometry", "/x", **{"yaw_rate.field": "twist.angular.z"}))
     assert monitor.wait(30.0) == 2, monitor.output
     assert "invalid parameter: parameter monitor.inputs.yaw_rate.field: 'twist.angular.z' " \
@@ -272,7 +251,7 @@ def test_autoware_profile(probe, processes, region_path, interfaces):
     from autoware_vehicle_msgs.msg import SteeringReport, VelocityReport
 
     ns = f"/t{secrets.token_hex(4)}"
-    monitor = processes(*_monitor_args(ns, region_path), *_remapped("autoware", ns),
+    monitor = processes("monitor", *_monitor_args(ns, region_path), *_remapped("autoware", ns),
                         env=interfaces)
     probe.subscribe(StabilityStatus, f"{ns}/stability")
     statuses = probe.received[f"{ns}/stability"]
@@ -302,7 +281,7 @@ def test_autoware_profile(probe, processes, region_path, interfaces):
     assert first.critical_steering_angle_left == pytest.approx(want.critical_steering_angle_left)
     assert f"lateral_velocity) moved to the CG by x_cg {l_r:g} m" in first.reason
     assert first.source_stamp == seconds_to_stamp(2.0)  # the kinematic state's header stamp
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.stop() == 0, monitor.output
 
 
 def test_ackermann_profile_says_the_steering_is_a_command(probe, processes, region_path,
@@ -310,7 +289,8 @@ def test_ackermann_profile_says_the_steering_is_a_command(probe, processes, regi
     from ackermann_msgs.msg import AckermannDriveStamped
 
     ns = f"/t{secrets.token_hex(4)}"
-    monitor = processes(*_monitor_args(ns, region_path), *_remapped("ackermann+odometry", ns),
+    monitor = processes("monitor", *_monitor_args(ns, region_path),
+                        *_remapped("ackermann+odometry", ns),
                         env=interfaces)
     probe.subscribe(StabilityStatus, f"{ns}/stability")
     statuses = probe.received[f"{ns}/stability"]
@@ -329,7 +309,7 @@ def test_ackermann_profile_says_the_steering_is_a_command(probe, processes, regi
     assert f"steering_angle is a command ({ns}/drive drive.steering_angle), not a " \
            "measurement" in first.reason
     assert first.level in (Level.STABLE, Level.LOW_MARGIN), first.reason
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.stop() == 0, monitor.output
 
 
 # ---- docs/integration: the parameter files and the listener ------------------------------------
@@ -395,10 +375,11 @@ def test_simulated_car_topics_through_the_odometry_imu_profile(probe, processes,
     probe.subscribe(StabilityStatus, f"{ns}/stability")
     probe.subscribe(VehicleState, f"{ns}/state")
     statuses, states = probe.received[f"{ns}/stability"], probe.received[f"{ns}/state"]
-    monitor = processes(*_monitor_args(ns, region_path),
+    monitor = processes("monitor", *_monitor_args(ns, region_path),
                         *_remapped("odometry+imu", ns, cg_offset_x=l_r))
     assert probe.until(lambda: probe.node.count_publishers(f"{ns}/stability") >= 1, 30.0)
-    sim = processes(*p("simulator.outputs", "both"), *p("simulator.state_topic", f"{ns}/state"),
+    sim = processes("simulator", *p("simulator.outputs", "both"),
+                    *p("simulator.state_topic", f"{ns}/state"),
                     *p("simulator.car.odometry_topic", f"{ns}/odom"),
                     *p("simulator.car.imu_topic", f"{ns}/imu"),
                     *p("simulator.car.steering_topic", f"{ns}/steering_angle"),
@@ -408,8 +389,7 @@ def test_simulated_car_topics_through_the_odometry_imu_profile(probe, processes,
                     *p("simulator.manoeuvre.type", "ramp_steer"),
                     *p("simulator.manoeuvre.start_time", 0.0),
                     *p("simulator.manoeuvre.rate", 0.02), *p("simulator.duration", 2.0),
-                    *p("simulator.wait_for_subscribers", 1), *p("simulator.real_time_factor", 2.0),
-                    name="simulator")
+                    *p("simulator.wait_for_subscribers", 1), *p("simulator.real_time_factor", 2.0))
     assert probe.until(lambda: len(states) >= 201, 60.0), sim.output
     assert sim.wait(30.0) == 0, sim.output
     assessed = lambda: [s for s in statuses if s.level != Level.STALE]  # noqa: E731
@@ -428,5 +408,5 @@ def test_simulated_car_topics_through_the_odometry_imu_profile(probe, processes,
         checked += 1
     assert checked >= 9
     assert "receipt time stamps " + f"{ns}/steering_angle" in assessed()[0].reason
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.stop() == 0, monitor.output
 

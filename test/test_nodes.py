@@ -9,20 +9,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import secrets
-import signal
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-import rclpy
-from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -37,127 +30,17 @@ from vehstab_core.region.table import load_region
 from vehstab_msgs.msg import StabilityStatus, VehicleCommand, VehicleState
 from vehstab_ros.messages import stamp_to_seconds
 from vehstab_ros.qos import control_loop_qos
-from vehstab_ros.waiting import spin_until
 
-from log_nodes import ProbeNode
+from log_nodes import RecordingProbe, p
 
 pytestmark = [pytest.mark.ros]
 
 REPO = Path(__file__).resolve().parents[1]
-LIB = Path(get_package_prefix("vehstab_ros")) / "lib/vehstab_ros"
 
 
 # ---------------------------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------------------------
-
-
-class Process:
-    """An installed executable with its output collected by a thread."""
-
-    def __init__(self, name: str, *ros_args: str, cwd: Path | None = None,
-                 env: dict | None = None, sigint_ignored: bool = False,
-                 args: tuple[str, ...] = ()) -> None:
-        self.name = name
-        cmd = [str(LIB / name), *args, "--ros-args", *ros_args]
-        # sigint_ignored: started the way a shell starts a background job (`cmd &`)
-        preexec = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored \
-            else None
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, cwd=cwd, env=env, preexec_fn=preexec)
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    @property
-    def output(self) -> str:
-        return "\n".join(self.lines)
-
-    def wait_for_output(self, pattern: str, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        rx = re.compile(pattern)
-        while time.monotonic() < deadline:
-            if any(rx.search(line) for line in list(self.lines)):
-                return True
-            if self.proc.poll() is not None:
-                self._reader.join(timeout=5)
-                return any(rx.search(line) for line in list(self.lines))
-            time.sleep(0.02)  # polling a log, not waiting for an effect
-        return False
-
-    def wait(self, timeout: float) -> int:
-        rc = self.proc.wait(timeout=timeout)
-        self._close()
-        return rc
-
-    def _close(self) -> None:
-        self._reader.join(timeout=5)
-        if not self._reader.is_alive():
-            self.proc.stdout.close()
-
-    def interrupt(self, timeout: float = 15.0) -> int:
-        """SIGINT, then the exit status (killed and failed if it does not end in time)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-        try:
-            return self.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.wait(5)
-            pytest.fail(f"{self.name} did not end within {timeout} s of SIGINT:\n{self.output}")
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(5)
-        if not self.proc.stdout.closed:
-            self._close()
-
-
-class Probe(ProbeNode):
-    """A test node on a context of its own, with subscriptions that record every message."""
-
-    def __init__(self) -> None:
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context)
-        super().__init__("probe", self.context, watch_recorder=False)
-        self.received: dict[str, list] = {}
-
-    def subscribe(self, msg_type, topic: str, depth: int = 10000, reliability="reliable"):
-        self.received[topic] = []
-        return self.node.create_subscription(msg_type, topic, self.received[topic].append,
-                                             control_loop_qos(reliability, depth))
-
-    def until(self, condition: Callable[[], bool], timeout: float) -> bool:
-        return spin_until(self.executor, condition, timeout)
-
-    def close(self) -> None:
-        super().close()
-        rclpy.try_shutdown(context=self.context)
-
-
-@pytest.fixture
-def probe():
-    with Probe() as p:
-        yield p
-
-
-@pytest.fixture
-def processes():
-    started: list[Process] = []
-
-    def start(name: str, *args: str, **kwargs) -> Process:
-        p = Process(name, *args, **kwargs)
-        started.append(p)
-        return p
-
-    yield start
-    for p in started:
-        p.kill()
 
 
 @pytest.fixture(scope="module")
@@ -187,10 +70,6 @@ def monitor_args(topics, region: Path, *extra: str) -> list[str]:
             "-p", f"monitor.stability_topic:={topics['stability']}",
             "-p", f"monitor.diagnostics_topic:={topics['diagnostics']}",
             "-p", f"monitor.region_file:={region}", *extra]
-
-
-def p(name: str, value) -> list[str]:
-    return ["-p", f"{name}:={value}"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,7 +149,7 @@ def test_ramp_steer_through_simulator_and_monitor(probe, processes, topics, regi
     values = {kv.key: kv.value for kv in status.values}
     assert values["states"] == str(n_expected) and values["lost"] == "0"
     assert values["state_subscription_reliability"] == "reliable"
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.stop() == 0, monitor.output
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,8 +210,8 @@ def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, r
             assert expected in (Level.STABLE, Level.LOW_MARGIN)
         assert status.level == int(expected), (msg.sequence, status.reason)
     assert "not finite" in by_source[1].reason and "longitudinal_speed" in by_source[4].reason
-    assert monitor.proc.poll() is None  # still running
-    assert monitor.interrupt() == 0, monitor.output
+    assert monitor.alive()  # still running
+    assert monitor.stop() == 0, monitor.output
 
 
 def test_monitor_reports_stale_before_any_state(probe, processes, topics, region_path):
@@ -346,7 +225,7 @@ def test_monitor_reports_stale_before_any_state(probe, processes, topics, region
     assert not statuses  # matched before the timeout ...
     assert probe.until(lambda: statuses, 30.0), monitor.output  # ... then STALE
     assert statuses[0].level == StabilityStatus.STALE and len(statuses) == 1
-    assert monitor.interrupt() == 0
+    assert monitor.stop() == 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -357,7 +236,7 @@ def test_monitor_reports_stale_before_any_state(probe, processes, topics, region
 class Lifecycle:
     """The lifecycle services of one node (``/<name>/change_state``, ``get_state``)."""
 
-    def __init__(self, probe: Probe, node: str) -> None:
+    def __init__(self, probe: RecordingProbe, node: str) -> None:
         self.probe = probe
         self.change = probe.node.create_client(ChangeState, f"{node}/change_state")
         self.get = probe.node.create_client(GetState, f"{node}/get_state")
@@ -399,7 +278,7 @@ def test_monitor_lifecycle_through_change_state(probe, processes, topics, region
     assert not lc_bad.transition(Transition.TRANSITION_CONFIGURE)
     assert lc_bad.state() == "unconfigured"
     assert bad.wait_for_output(r"configure failed: .*bad\.vsr", 10.0), bad.output
-    assert bad.interrupt() == 0 and "Traceback" not in bad.output, bad.output
+    assert bad.stop() == 0 and "Traceback" not in bad.output, bad.output
 
     assert lc.transition(Transition.TRANSITION_CONFIGURE), mon.output
     assert lc.state() == "inactive" and "basin shapes ready" in mon.output
@@ -428,7 +307,7 @@ def test_monitor_lifecycle_through_change_state(probe, processes, topics, region
     assert probe.until(lambda: sub.get_publisher_count() == 0
                        and pub.get_subscription_count() == 0, 10.0)  # freed
     assert lc.transition(Transition.TRANSITION_CONFIGURE) and lc.state() == "inactive"
-    assert mon.interrupt() == 0 and "Traceback" not in mon.output, mon.output
+    assert mon.stop() == 0 and "Traceback" not in mon.output, mon.output
 
 
 def _published_until_seen(pub, msg: VehicleState, statuses: list) -> bool:
@@ -545,7 +424,7 @@ def test_simulator_command_overrides_and_friction_at_run_time(probe, processes, 
     assert probe.until(lambda: states[-1].friction_coefficient == 0.6, 10.0)
     refused = client.set_parameters([Parameter("simulator.mu", value=5.0)])  # out of range
     assert probe.until(refused.done, 10.0) and not refused.result().results[0].successful
-    assert sim.interrupt() == 0, sim.output
+    assert sim.stop() == 0, sim.output
 
 
 def test_simulator_free_runs_faster_than_real_time(probe, processes, topics):
@@ -558,7 +437,7 @@ def test_simulator_free_runs_faster_than_real_time(probe, processes, topics):
         topics, *p("simulator.real_time_factor", 0.0), *p("simulator.duration", 20.0),
         *p("simulator.wait_for_subscribers", 1), *p("simulator.qos.depth", 2001)),
         sigint_ignored=True)
-    assert probe.until(lambda: sim.proc.poll() is not None, 60.0), sim.output
+    assert probe.until(lambda: not sim.alive(), 60.0), sim.output
     assert sim.wait(5.0) == 0
     assert probe.until(lambda: len(states) >= 2001, 10.0), len(states)
     assert [s.sequence for s in states] == list(range(2001))
@@ -601,11 +480,11 @@ def test_monitor_computes_a_missing_region_once_and_caches_it(probe, processes, 
     assert first.wait_for_output(r"region .*\(computed", 300.0), first.output
     cached = list(tmp_path.glob("vehicle-*-quick.vsr"))
     assert len(cached) == 1
-    assert first.interrupt() == 0, first.output
+    assert first.stop() == 0, first.output
     second = processes("monitor", *args)
     assert second.wait_for_output(r"region .*\(cache,", 30.0), second.output
     assert "computing" not in second.output
-    assert second.interrupt() == 0, second.output
+    assert second.stop() == 0, second.output
 
 
 # ---------------------------------------------------------------------------------------------
@@ -666,6 +545,6 @@ def test_bringup_stops_cleanly_on_sigint(processes, topics, tmp_path, region_pat
                     *monitor_args(topics, region_path), *p("bringup.output_directory", out),
                     sigint_ignored=True)
     assert run.wait_for_output(r"subscribing reliable", 60.0), run.output
-    assert run.interrupt() == 0, run.output
+    assert run.stop() == 0, run.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and summary["spin_s"] is None
