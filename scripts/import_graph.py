@@ -30,6 +30,15 @@ OPTIONAL = {"matplotlib", "rerun", "dask", "distributed", "numba", "pyarrow", "p
             "vehiclemodels",  # commonroad-vehicle-models: the independent plant (vehstab_core[plant])
             "vehstab_core.viz", "vehstab_core.fleet"}
 
+# Imports by name at run time (``importlib.import_module``): what they load is not in the graph,
+# so only these modules may make them, each with a one-line reason in a comment on the line: the
+# top-level package's lazy re-exports (PEP 562) and the CLI's subcommand registry
+# (cli/app.py's COMMANDS: a subcommand's module loads when it runs, so `vehstab --help` and a
+# light command do not pay for scipy and the analysis). docs/architecture.md says the same.
+RUN_TIME_IMPORTERS = {"vehstab_core", "vehstab_core.cli.app"}
+RUN_TIME = "<run time>"
+"""The target of an ``import_module`` call whose argument is not a plain string."""
+
 
 @dataclass(frozen=True)
 class Import:
@@ -69,8 +78,25 @@ def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
+def _import_module_call(node: ast.AST) -> str | None:
+    """For a call ``importlib.import_module(x)`` or ``import_module(x)``: ``x`` if a plain string,
+    else :data:`RUN_TIME`; None for anything else."""
+    if not isinstance(node, ast.Call):
+        return None
+    f = node.func
+    name = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+    if name != "import_module":
+        return None
+    arg = node.args[0] if node.args else None
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str) and \
+            not arg.value.startswith("."):
+        return arg.value
+    return RUN_TIME
+
+
 def imports(path: Path) -> list[Import]:
-    """Every import of the module at ``path``, module-level and late."""
+    """Every import of the module at ``path``, module-level and late; an ``import_module`` call
+    counts as a late import (of :data:`RUN_TIME` if its argument is not a plain string)."""
     module = module_name(path)
     text = path.read_text()
     lines = text.splitlines()
@@ -82,6 +108,10 @@ def imports(path: Path) -> list[Import]:
             top_level.update(id(c) for c in ast.walk(n))
     out: list[Import] = []
     for node in ast.walk(tree):
+        called = _import_module_call(node)
+        if called is not None:
+            out.append(Import(module, called, node.lineno, True, lines[node.lineno - 1]))
+            continue
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

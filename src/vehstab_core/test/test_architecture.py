@@ -20,7 +20,8 @@ import pytest
 # The graph reader is shared with scripts/architecture.py, which draws the diagram of
 # docs/architecture.md from the same graph (scripts/ is on pytest's pythonpath).
 from architecture import render_block, stored_block
-from import_graph import CORE, LAYERS, OPTIONAL, all_imports, imports, layer
+from import_graph import (CORE, LAYERS, OPTIONAL, RUN_TIME, RUN_TIME_IMPORTERS, all_imports,
+                          imports, layer)
 
 ROOT = CORE.parents[2]
 
@@ -84,9 +85,14 @@ def test_function_level_imports_are_optional_extras_with_a_reason():
         if not i.late:
             continue
         parts = i.target.split(".")
-        if not {parts[0], ".".join(parts[:2])} & OPTIONAL or "#" not in i.text:
+        if i.target == RUN_TIME:
+            allowed = i.source in RUN_TIME_IMPORTERS
+        else:
+            allowed = bool({parts[0], ".".join(parts[:2])} & OPTIONAL)
+        if not allowed or "#" not in i.text:
             bad.append(f"{i.source}:{i.line}: {i.text.strip()}")
-    assert not bad, ("function-level imports of a non-optional module, or without a '# reason' "
+    assert not bad, ("function-level imports of a non-optional module, imports by name at run "
+                     "time outside RUN_TIME_IMPORTERS, or either without a '# reason' "
                      "comment:\n" + "\n".join(bad))
 
 
@@ -106,6 +112,25 @@ def test_the_graph_reader_sees_late_and_relative_imports(tmp_path: Path):
     found = imports(CORE / "region" / "table.py")
     assert any(i.target == "vehstab_core.region.file" and not i.late for i in found)
     assert any(i.target == "vehstab_core.model.params" for i in found)
+
+
+def test_the_graph_reader_sees_imports_by_name_at_run_time(tmp_path: Path, monkeypatch):
+    """``import_module`` calls are late imports: of the module a plain string names, else of
+    RUN_TIME (the CLI registry's is one); so one outside RUN_TIME_IMPORTERS fails the rule."""
+    import import_graph
+
+    registry = [i for i in imports(CORE / "cli" / "app.py") if i.target == RUN_TIME]
+    assert len(registry) == 1 and registry[0].late and "#" in registry[0].text
+    pkg = tmp_path / "vehstab_core"
+    (pkg / "region").mkdir(parents=True)
+    (pkg / "region" / "sneaky.py").write_text(
+        "import importlib\n\n\ndef f(name):\n"
+        "    importlib.import_module('vehstab_core.analysis')\n"
+        "    return importlib.import_module(name)\n")
+    monkeypatch.setattr(import_graph, "CORE", pkg)
+    found = imports(pkg / "region" / "sneaky.py")
+    assert [(i.target, i.late, i.line) for i in found if i.target != "importlib"] == \
+        [("vehstab_core.analysis", True, 5), (RUN_TIME, True, 6)]
 
 
 def test_the_committed_diagram_is_the_current_graph():

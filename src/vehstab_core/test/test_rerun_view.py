@@ -320,11 +320,12 @@ def test_ten_minutes_at_100_hz_convert_completely(tmp_path: Path) -> None:
 
 
 def test_hook_into_the_vehstab_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """cli.logs, registered in cli.app._COMMAND_MODULES, gives `vehstab rerun` and `vehstab log`."""
+    """cli.logs, registered in cli.app.COMMANDS, gives `vehstab rerun` and `vehstab log`."""
     from vehstab_core.cli import app as cli
     from vehstab_core.cli import logs as cli_logs
 
-    assert cli_logs in cli._COMMAND_MODULES
+    assert cli.COMMANDS["rerun"].module == cli.COMMANDS["log"].module == "logs"
+    assert cli.command_module("logs") is cli_logs
     log = write_demo_log(tmp_path / "run.mcap", n=20)
     assert cli.main(["rerun", str(log.path)]) == 0
     assert (tmp_path / "run.rrd").is_file()

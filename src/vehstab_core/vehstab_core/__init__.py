@@ -48,7 +48,7 @@ def __getattr__(name: str) -> Any:
         package = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'vehstab_core' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f".{package}", __name__), name)
+    value = getattr(importlib.import_module(f".{package}", __name__), name)  # lazy: PEP 562
     globals()[name] = value  # later look-ups skip this function
     return value
 

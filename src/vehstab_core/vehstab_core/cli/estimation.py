@@ -5,8 +5,8 @@ estimates for a log.
 it identifies jointly with the estimator (:mod:`vehstab_core.estimation.joint`) and says that
 this is much less reliable.
 
-Hooked into :mod:`vehstab_core.cli.app` through its ``_EXTRA_COMMANDS`` list with
-``("vehstab_core.cli.estimation", "add_commands")``. Errors print one line
+Registered in :mod:`vehstab_core.cli.app`'s ``COMMANDS`` (module ``estimation``) and added
+through :func:`add_commands`. Errors print one line
 ``vehstab <command>: error: <message>`` on stderr and return 2.
 """
 

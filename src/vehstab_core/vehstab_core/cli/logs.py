@@ -1,6 +1,6 @@
 """``vehstab rerun`` and ``vehstab log {info,check,recover}``: the log commands of the CLI.
 
-Registered by :mod:`vehstab_core.cli.app` (its ``_COMMAND_MODULES``) through
+Registered in :mod:`vehstab_core.cli.app`'s ``COMMANDS`` (module ``logs``) and added through
 :func:`add_commands`. ``vehstab rerun --region FILE`` draws the overlays of a region file
 (:class:`vehstab_core.viz.overlay.RegionFileOverlay`): boundary curves at ``--mu`` (default the
 preset's road), the equilibria at each input and the stored basin edge. Every command prints one
