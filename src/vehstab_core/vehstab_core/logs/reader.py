@@ -258,6 +258,44 @@ def _decode(path: Path, decoder: Callable[[bytes], Any], topic: str, log_time: i
 
 
 # -- finished files ----------------------------------------------------------------------------
+_Record = tuple[Schema | None, Channel, Message]
+"""A message record with its channel and schema (None: the channel has none)."""
+
+
+def _raw_messages(records: Iterable[_Record]) -> Iterator[RawMessage]:
+    """The records as :class:`RawMessage` (the one loop of both readers)."""
+    for schema, channel, message in records:
+        yield RawMessage(
+            topic=channel.topic,
+            type_name=schema.name if schema is not None else "",
+            log_time_ns=message.log_time,
+            publish_time_ns=message.publish_time,
+            sequence=message.sequence,
+            data=message.data,
+        )
+
+
+def _decoded_messages(
+    path: Path,
+    factory: DecoderFactory,
+    decoders: dict[int, Callable[[bytes], Any]],
+    records: Iterable[_Record],
+) -> Iterator[DecodedMessage]:
+    """The records decoded (the one loop of both readers); ``decoders`` by channel id, filled
+    on first use of a channel."""
+    for schema, channel, message in records:
+        decoder = decoders.get(channel.id)
+        if decoder is None:
+            decoder = decoders[channel.id] = _decoder(path, factory, schema, channel)
+        yield DecodedMessage(
+            topic=channel.topic,
+            type_name=schema.name if schema is not None else "",
+            log_time_ns=message.log_time,
+            publish_time_ns=message.publish_time,
+            message=_decode(path, decoder, channel.topic, message.log_time, message.data),
+        )
+
+
 class McapLogReader:
     """A finished ``ros2``-profile MCAP file, checked on opening.
 
@@ -388,7 +426,7 @@ class McapLogReader:
     def _iter(
         self, topics: Iterable[str] | None, start_ns: int | None, end_ns: int | None,
         ordered: bool = True,
-    ) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    ) -> Iterator[_Record]:
         selected = None if topics is None else list(topics)
         try:
             yield from self._reader.iter_messages(
@@ -419,15 +457,7 @@ class McapLogReader:
             False: in file order instead (no merge heap: about a quarter faster, for a reader
             that sorts by its own time anyway).
         """
-        for schema, channel, message in self._iter(topics, start_ns, end_ns, log_time_order):
-            yield RawMessage(
-                topic=channel.topic,
-                type_name=schema.name if schema is not None else "",
-                log_time_ns=message.log_time,
-                publish_time_ns=message.publish_time,
-                sequence=message.sequence,
-                data=message.data,
-            )
+        return _raw_messages(self._iter(topics, start_ns, end_ns, log_time_order))
 
     def decoded_messages(
         self,
@@ -445,17 +475,8 @@ class McapLogReader:
                 if channel.topic in selected:
                     schema = summary.schemas.get(channel.schema_id)
                     decoders[channel.id] = _decoder(self._path, self._factory, schema, channel)
-        for schema, channel, message in self._iter(selected, start_ns, end_ns):
-            decoder = decoders.get(channel.id)
-            if decoder is None:
-                decoder = decoders[channel.id] = _decoder(self._path, self._factory, schema, channel)
-            yield DecodedMessage(
-                topic=channel.topic,
-                type_name=schema.name if schema is not None else "",
-                log_time_ns=message.log_time,
-                publish_time_ns=message.publish_time,
-                message=_decode(self._path, decoder, channel.topic, message.log_time, message.data),
-            )
+        yield from _decoded_messages(self._path, self._factory, decoders,
+                                     self._iter(selected, start_ns, end_ns))
 
 
 def open_log(path: str | os.PathLike[str]) -> McapLogReader:
@@ -517,7 +538,7 @@ class StreamingLogReader:
             for c in self._channels.values()
         }
 
-    def _records(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    def _records(self) -> Iterator[_Record]:
         if self._used:
             raise LogFileError(f"{self._path}: a StreamingLogReader reads its file only once")
         self._used = True
@@ -563,7 +584,7 @@ class StreamingLogReader:
                         self.result.message = f"{self._path}: truncated after the footer"
                     break
 
-    def _take(self, record: object) -> tuple[Schema | None, Channel, Message] | None:
+    def _take(self, record: object) -> _Record | None:
         if isinstance(record, Schema):
             self._schemas[record.id] = record
         elif isinstance(record, Channel):
@@ -581,31 +602,11 @@ class StreamingLogReader:
 
     def messages(self) -> Iterator[RawMessage]:
         """Messages in file order, as stored; stops cleanly at the first incomplete record."""
-        for schema, channel, message in self._records():
-            yield RawMessage(
-                topic=channel.topic,
-                type_name=schema.name if schema is not None else "",
-                log_time_ns=message.log_time,
-                publish_time_ns=message.publish_time,
-                sequence=message.sequence,
-                data=message.data,
-            )
+        return _raw_messages(self._records())
 
     def decoded_messages(self) -> Iterator[DecodedMessage]:
         """Messages in file order, decoded; :class:`LogSchemaError` if a schema cannot be."""
-        factory = DecoderFactory()
-        decoders: dict[int, Callable[[bytes], Any]] = {}
-        for schema, channel, message in self._records():
-            decoder = decoders.get(channel.id)
-            if decoder is None:
-                decoder = decoders[channel.id] = _decoder(self._path, factory, schema, channel)
-            yield DecodedMessage(
-                topic=channel.topic,
-                type_name=schema.name if schema is not None else "",
-                log_time_ns=message.log_time,
-                publish_time_ns=message.publish_time,
-                message=_decode(self._path, decoder, channel.topic, message.log_time, message.data),
-            )
+        return _decoded_messages(self._path, DecoderFactory(), {}, self._records())
 
 
 @dataclass(frozen=True)

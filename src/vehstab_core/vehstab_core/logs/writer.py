@@ -32,7 +32,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import IO, Literal
+from typing import IO, Literal, TypeVar
 
 import yaml
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
@@ -304,7 +304,23 @@ def _library_identifier() -> str:
     return f"vehstab/{software_version()}; {LIBRARY_IDENTIFIER}"
 
 
-class McapFileWriter:
+_W = TypeVar("_W", bound="_ClosedOnExit")
+
+
+class _ClosedOnExit:
+    """What both writers share as context managers: ``with writer:`` closes it on the way out."""
+
+    def close(self) -> WriteSummary:
+        raise NotImplementedError
+
+    def __enter__(self: _W) -> _W:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class McapFileWriter(_ClosedOnExit):
     """Writes one MCAP file (profile ``ros2``) to a binary stream.
 
     Parameters
@@ -561,12 +577,6 @@ class McapFileWriter:
             message_counts=dict(self._counts),
         )
 
-    def __enter__(self) -> McapFileWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     # -- internals --------------------------------------------------------------------------
     def _chunk_written(self) -> None:
         self._pending_bytes = 0
@@ -616,7 +626,7 @@ def _write_error(name: str, what: str, exc: BaseException) -> LogWriteError:
     return LogWriteError(f"{name}: cannot {what}: {reason}")
 
 
-class McapLogWriter:
+class McapLogWriter(_ClosedOnExit):
     """Records into a directory, one MCAP file at a time, split by size and by duration.
 
     Files are named ``<prefix>_<UTC start, YYYYmmddTHHMMSSZ>_<NNNN>.mcap`` and are created
@@ -693,14 +703,16 @@ class McapLogWriter:
     @property
     def message_count(self) -> int:
         """Messages written so far, over all files."""
-        current = 0 if self._closed or self._file is self._counted else self._file.message_count
-        return sum(self._counts.values()) + current
+        return self._over_all_files(lambda f: f.message_count)
 
     @property
     def flushed_message_count(self) -> int:
         """Messages already handed to the operating system, over all files (survive ``kill -9``)."""
-        current = (0 if self._closed or self._file is self._counted
-                   else self._file.flushed_message_count)
+        return self._over_all_files(lambda f: f.flushed_message_count)
+
+    def _over_all_files(self, count: Callable[[McapFileWriter], int]) -> int:
+        """The finished files' messages plus ``count`` of the current one (unless counted)."""
+        current = 0 if self._closed or self._file is self._counted else count(self._file)
         return sum(self._counts.values()) + current
 
     def declare_topic(
@@ -748,12 +760,6 @@ class McapLogWriter:
             paths=tuple(self._paths), message_count=sum(self._counts.values()),
             message_counts=dict(self._counts),
         )
-
-    def __enter__(self) -> McapLogWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     # -- internals --------------------------------------------------------------------------
     def _check_usable(self) -> None:
