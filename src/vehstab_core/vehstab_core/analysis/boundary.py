@@ -18,6 +18,7 @@ traced curve is skipped, so each curve is traced once.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,14 +105,14 @@ class StabilityBoundary:
                 "success": self.success, "message": self.message}
 
 
-def _fold_problem(params: ModelParams, max_delta: float, box: StateBox) -> ContinuationProblem:
-    hs = params.vehicle.front_axle_distance * abs(params.tyre_front.d)
+_Floats = Callable[[Array, float], tuple[tuple[float, float], tuple[tuple[float, ...], ...]]]
+"""(u = (alpha_r, delta), V_eff) -> (the two residuals, their 2x3 Jacobian), as Python floats."""
 
-    def floats(u, v: float) -> tuple[tuple[float, float], tuple[tuple[float, ...], ...]]:
-        j = reduced_jet_scalar(params, u[0], u[1], v, second=True)
-        return ((j.h / hs, j.h_a / hs),
-                ((j.h_a / hs, j.h_delta / hs, j.h_speed / hs),
-                 (j.h_aa / hs, j.h_adelta / hs, j.h_aspeed / hs)))
+
+def _curve_problem(params: ModelParams, max_delta: float, box: StateBox,
+                   floats: _Floats) -> ContinuationProblem:
+    """The continuation in V_eff of a boundary curve given by ``floats`` (a fold's or a Hopf
+    point's defining system): the same problem for both kinds but for that system."""
 
     def both(u: Array, v: float) -> tuple[Array, Array]:
         f, jac = floats(u, v)
@@ -122,6 +123,18 @@ def _fold_problem(params: ModelParams, max_delta: float, box: StateBox) -> Conti
                                in_domain=_domain(params, max_delta, box),
                                parameter_name="speed_eff", residual_jacobian=both,
                                evaluate_floats=floats)
+
+
+def _fold_problem(params: ModelParams, max_delta: float, box: StateBox) -> ContinuationProblem:
+    hs = params.vehicle.front_axle_distance * abs(params.tyre_front.d)
+
+    def floats(u, v: float) -> tuple[tuple[float, float], tuple[tuple[float, ...], ...]]:
+        j = reduced_jet_scalar(params, u[0], u[1], v, second=True)
+        return ((j.h / hs, j.h_a / hs),
+                ((j.h_a / hs, j.h_delta / hs, j.h_speed / hs),
+                 (j.h_aa / hs, j.h_adelta / hs, j.h_aspeed / hs)))
+
+    return _curve_problem(params, max_delta, box, floats)
 
 
 def _hopf_problem(params: ModelParams, max_delta: float, box: StateBox) -> ContinuationProblem:
@@ -144,15 +157,7 @@ def _hopf_problem(params: ModelParams, max_delta: float, box: StateBox) -> Conti
         return ((j.h / hs, trace(a, d, v)),
                 ((j.h_a / hs, j.h_delta / hs, j.h_speed / hs), tuple(grad)))
 
-    def both(u: Array, v: float) -> tuple[Array, Array]:
-        f, jac = floats(u, v)
-        return np.array(f), np.array(jac)
-
-    return ContinuationProblem(lambda u, v: both(u, v)[0], lambda u, v: both(u, v)[1], n=2,
-                               scale=np.array([1.0, 1.0, 20.0]),
-                               in_domain=_domain(params, max_delta, box),
-                               parameter_name="speed_eff", residual_jacobian=both,
-                               evaluate_floats=floats)
+    return _curve_problem(params, max_delta, box, floats)
 
 
 def _domain(params: ModelParams, max_delta: float, box: StateBox):
