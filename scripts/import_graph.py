@@ -8,6 +8,7 @@ layer diagram of docs/architecture.md). Both therefore see the same graph. Stand
 from __future__ import annotations
 
 import ast
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -128,9 +129,11 @@ def imports(path: Path) -> list[Import]:
     return out
 
 
-def all_imports() -> list[Import]:
-    """Every import of every module of the core, in file order."""
-    return [i for p in sorted(CORE.rglob("*.py")) for i in imports(p)]
+@functools.lru_cache(maxsize=1)
+def all_imports() -> tuple[Import, ...]:
+    """Every import of every module of the core, in file order (read once per process: the
+    architecture test's checks and the diagram share it; the sources do not change meanwhile)."""
+    return tuple(i for p in sorted(CORE.rglob("*.py")) for i in imports(p))
 
 
 def layer(module: str) -> int | None:

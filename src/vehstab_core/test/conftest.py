@@ -1,4 +1,5 @@
-"""Shared fixtures of the core tests: the shipped presets."""
+"""Shared fixtures of the core tests: the shipped presets, and what costs seconds to compute and
+more than one test module reads (the default preset's stability boundary)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from vehstab_core.analysis.boundary import stability_boundary
 from vehstab_core.model.params import load_preset
 
 CONFIG = Path(__file__).resolve().parents[3] / "config"
@@ -30,3 +32,10 @@ def printed_params():
 def bmw_params():
     """The understeering preset (a fit to CommonRoad's BMW 320i)."""
     return load_preset(CONFIG / "bmw_320i.yaml").model
+
+
+@pytest.fixture(scope="session")
+def default_boundary(default_params):
+    """The default preset's stability boundary with the default settings (test_boundary.py, and
+    the small-system side of test_continuation_paths.py's comparison): traced once."""
+    return stability_boundary(default_params)

@@ -11,11 +11,6 @@ from vehstab_core.analysis.equilibria import StateBox, find_equilibria
 from vehstab_core.model.reduction import linearisation_scalar, reduced_jet_scalar
 
 
-@pytest.fixture(scope="module")
-def default_boundary(default_params):
-    return stability_boundary(default_params)
-
-
 def test_curves_satisfy_their_equations(default_params, default_boundary):
     assert default_boundary.success
     kinds = sorted(c.type.label for c in default_boundary.curves)

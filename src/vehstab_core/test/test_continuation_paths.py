@@ -101,13 +101,14 @@ def test_fold_curve_both_directions(printed_params):
         assert small.message == "reached parameter bound"
 
 
-def test_diagram_and_boundary_match_the_general_path(default_params, monkeypatch):
-    """The whole one- and two-parameter analysis of the default preset (fold and Hopf curves)."""
-    def run():
-        diagram = bifurcation_diagram(default_params, "steering_angle", longitudinal_speed=20.0)
-        return diagram, stability_boundary(default_params)
+def test_diagram_and_boundary_match_the_general_path(default_params, default_boundary,
+                                                     monkeypatch):
+    """The whole one- and two-parameter analysis of the default preset (fold and Hopf curves);
+    the small-system boundary is the session's (the same call, traced once)."""
+    def diagram():
+        return bifurcation_diagram(default_params, "steering_angle", longitudinal_speed=20.0)
 
-    small_diagram, small_boundary = run()
+    small_diagram, small_boundary = diagram(), default_boundary
 
     def general(problem, u0, p0, direction=1.0, options=ContinuationOptions(), events=(),
                 stop=None):
@@ -115,7 +116,7 @@ def test_diagram_and_boundary_match_the_general_path(default_params, monkeypatch
 
     monkeypatch.setattr(branches_mod, "continuation", general)
     monkeypatch.setattr(boundary_mod, "continuation", general)
-    general_diagram, general_boundary = run()
+    general_diagram, general_boundary = diagram(), stability_boundary(default_params)
 
     assert len(small_diagram.branches) == len(general_diagram.branches) > 0
     for b, c in zip(small_diagram.branches, general_diagram.branches):
