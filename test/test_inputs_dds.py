@@ -40,6 +40,7 @@ from log_nodes import p  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 INTERFACES = REPO / "test" / "interfaces"
+WHEEL_INCLUDE_DIRS = REPO / "src" / "vehstab_msgs" / "cmake" / "wheel_include_dirs.cmake"
 PRESET = load_preset(REPO / "config" / "vehicle.yaml")
 
 
@@ -57,6 +58,7 @@ def _sources_hash() -> str:
     for path in sorted(INTERFACES.rglob("*")):
         if path.is_file():
             h.update(str(path.relative_to(INTERFACES)).encode() + path.read_bytes())
+    h.update(WHEEL_INCLUDE_DIRS.read_bytes())  # included by their CMakeLists.txt
     return h.hexdigest()[:16]
 
 
