@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Side-by-side assess timing of two checkouts of the core: writes bench/results/refactor_region.json.
 
-    python3 bench/refactor_region.py --base /path/to/other/checkout [--rounds 3] [--inputs 10000]
+    python3 bench/refactor_region.py [--base-commit 5a07c39 | --base /path/to/checkout]
+                                     [--rounds 3] [--inputs 10000] [--clock cpu|wall]
 
 Issue 10 asks that the refactoring keep ``bench/region.py``'s figures within 10 %, measured side
 by side in one run. The two checkouts may have different module layouts, so each measurement runs
@@ -9,8 +10,14 @@ in a child process with that checkout's ``src/vehstab_core`` first on the path; 
 two checkouts alternate (base, this, base, this, ...) so that a change of machine load hits both.
 Each child times :func:`assess` exactly as ``bench/region.py`` does (its ``_inputs``, ``_time``
 and ``_without_basins`` are executed from that file, so there is one copy of the procedure) on the
-same seeded inputs and the same region file. Reported: per checkout the median over rounds of
-p50/p99 [us], with and without the basin shapes, and the ratios this / base.
+same seeded inputs and the same region file; by default each call is timed by the thread's CPU
+time instead of the wall clock (``--clock cpu``: on a shared machine the wall clock times the
+other processes too). Reported: per checkout the median over rounds of
+p50/p99 [us], with and without the basin shapes, the ratios this / base (of the medians, and the
+median of each round's ratio), and the load average
+before and after (p99 means little on a loaded machine). The default base is the commit before the
+subpackage layout (5a07c39), exported with ``git archive`` into a temporary directory. About
+1.5 min at the defaults on an idle 2-core machine.
 """
 from __future__ import annotations
 
@@ -23,25 +30,37 @@ import os
 import platform
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+BASE_COMMIT = "5a07c39"  # the last commit of the flat layout (issue 10's starting point)
 _HELPERS = ("_inputs", "_time", "_without_basins")
 
 
-def _child(region_path: str, n: int) -> None:
+class _CpuClock:
+    """Stands in for the ``time`` module of bench/region.py's ``_time``: its ``perf_counter_ns``
+    is the thread's CPU time, which a busy machine's other processes do not add to."""
+
+    perf_counter_ns = staticmethod(time.thread_time_ns)
+
+
+def _child(region_path: str, n: int, clock: str) -> None:
     try:  # the subpackage layout
-        from vehstab_core.region.assess import assess
+        from vehstab_core.region.assess import AssessOptions, assess
         from vehstab_core.region.table import Region, load_region
     except ImportError:  # the flat layout before it
-        from vehstab_core.assess import assess
+        from vehstab_core.assess import AssessOptions, assess
         from vehstab_core.region import Region, load_region
     tree = ast.parse((ROOT / "bench" / "region.py").read_text())
     defs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name in _HELPERS]
-    ns = {"np": np, "math": math, "time": time, "assess": assess, "Region": Region}
+    ns = {"np": np, "math": math, "time": _CpuClock if clock == "cpu" else time,
+          "assess": assess, "Region": Region,
+          "AssessOptions": AssessOptions}  # each checkout's own defaults
     exec(compile(ast.Module(defs, []), "bench/region.py", "exec"), ns)
     region = load_region(region_path)
     inputs = ns["_inputs"](region, n, np.random.default_rng(0))
@@ -53,48 +72,82 @@ def _child(region_path: str, n: int) -> None:
     print(json.dumps(out))
 
 
-def _measure(src: Path, region: str, n: int) -> dict[str, float]:
+def _measure(src: Path, region: str, n: int, clock: str) -> dict[str, float]:
     env = dict(os.environ, PYTHONPATH=str(src / "src" / "vehstab_core"), PYTHONDONTWRITEBYTECODE="1")
     res = subprocess.run([sys.executable, __file__, "--child", "--region", region,
-                          "--inputs", str(n)], env=env, capture_output=True, text=True, check=True)
+                          "--inputs", str(n), "--clock", clock], env=env, capture_output=True,
+                         text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _export(commit: str, into: Path) -> Path:
+    """``git archive`` of ``commit``'s src/vehstab_core into ``into``; the checkout root."""
+    archive = into / "base.tar"
+    subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), commit,
+                    "src/vehstab_core"], check=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(into, filter="data")
+    return into
+
+
+def _compare(base: Path, region: str, rounds: int, n: int,
+             clock: str) -> dict[str, list[dict[str, float]]]:
+    runs: dict[str, list[dict[str, float]]] = {"base": [], "this": []}
+    for k in range(rounds):
+        for name, src in (("base", base), ("this", ROOT)):
+            runs[name].append(_measure(src, region, n, clock))
+            print(f"round {k + 1} {name}: {runs[name][-1]}", flush=True)
+    return runs
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--base", type=Path, help="the other checkout (its repository root)")
+    ap.add_argument("--base", type=Path, help="another checkout (its repository root); "
+                    "default: --base-commit exported into a temporary directory")
+    ap.add_argument("--base-commit", default=BASE_COMMIT)
     ap.add_argument("--region", default=str(ROOT / "regions" / "vehicle.vsr"))
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--inputs", type=int, default=10000)
+    ap.add_argument("--clock", choices=["cpu", "wall"], default="cpu",
+                    help="time each call by the thread's CPU time (default: a loaded machine's "
+                         "other processes do not count) or by the wall clock (bench/region.py's)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "refactor_region.json"))
     args = ap.parse_args()
     if args.child:
-        _child(args.region, args.inputs)
+        _child(args.region, args.inputs, args.clock)
         return 0
-    if args.base is None:
-        ap.error("--base is required")
-    runs: dict[str, list[dict[str, float]]] = {"base": [], "this": []}
-    for k in range(args.rounds):
-        for name, src in (("base", args.base), ("this", ROOT)):
-            runs[name].append(_measure(src, args.region, args.inputs))
-            print(f"round {k + 1} {name}: {runs[name][-1]}", flush=True)
+    load_before = os.getloadavg()[0]
+    if args.base is not None:
+        base = str(args.base)
+        runs = _compare(args.base, args.region, args.rounds, args.inputs, args.clock)
+    else:
+        base = f"{args.base_commit} (git archive)"
+        with tempfile.TemporaryDirectory(prefix="vehstab-base-") as tmp:
+            runs = _compare(_export(args.base_commit, Path(tmp)), args.region, args.rounds,
+                            args.inputs, args.clock)
     keys = list(runs["base"][0])
     median = {name: {key: float(np.median([r[key] for r in rs])) for key in keys}
               for name, rs in runs.items()}
     ratio = {key: median["this"][key] / median["base"][key] for key in keys}
+    # Each round's pair ran back to back: the median of their ratios cancels most of the
+    # machine's drift between rounds, which the ratio of the medians does not.
+    paired = {key: float(np.median([t[key] / b[key] for b, t in zip(runs["base"], runs["this"])]))
+              for key in keys}
     doc = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
            "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                       "load_average_1min_at_start": load_before,
                        "load_average_1min_at_end": os.getloadavg()[0]},
-           "base": str(args.base), "this": str(ROOT), "region": args.region,
-           "inputs": args.inputs, "rounds": args.rounds, "median": median,
-           "ratio_this_over_base": ratio, "runs": runs}
+           "base": base, "this": str(ROOT), "region": args.region,
+           "inputs": args.inputs, "rounds": args.rounds, "clock": args.clock, "median": median,
+           "ratio_this_over_base": ratio, "ratio_median_over_rounds": paired, "runs": runs}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(doc, indent=2) + "\n")
     for key in keys:
         print(f"{key:24s} base {median['base'][key]:8.1f}  this {median['this'][key]:8.1f}  "
-              f"ratio {ratio[key]:.3f}")
-    print(f"wrote {args.out}")
+              f"ratio {ratio[key]:.3f} (median over rounds {paired[key]:.3f})")
+    print(f"load average (1 min) {load_before:.1f} at start, "
+          f"{doc['machine']['load_average_1min_at_end']:.1f} at end; wrote {args.out}")
     return 0
 
 
