@@ -37,6 +37,19 @@ BRUTE_FORCE_CASES = [
 ]
 
 
+_SIMULATED: dict[tuple, object] = {}
+
+
+def _simulated(params, x: np.ndarray, delta: float, speed: float, mu: float, t_max: float):
+    """Forward simulation of the states ``x``, once per module and arguments: the negative
+    control below judges another shape against the near-fold case's very truth."""
+    key = (id(params), x.tobytes(), delta, speed, mu, t_max)
+    if key not in _SIMULATED:
+        _SIMULATED[key] = integrate_states(params, x, delta, speed, mu,
+                                           IntegrationOptions(t_max=t_max))
+    return _SIMULATED[key]
+
+
 def _distance_to_polylines(z: np.ndarray, curves) -> np.ndarray:
     """Exact distance of points z (N, 2) to a set of polylines."""
     best = np.full(z.shape[0], np.inf)
@@ -64,7 +77,7 @@ def test_basin_agrees_with_forward_simulation(request, preset, delta, speed, mu,
     n = 2000
     x = np.column_stack([rng.uniform(*bbox, n), rng.uniform(*rbox, n)])
     # Ground truth: forward simulation at the actual friction (vectorised RK4, certified capture).
-    sim = integrate_states(params, x, delta, speed, mu, IntegrationOptions(t_max=t_max))
+    sim = _simulated(params, x, delta, speed, mu, t_max)
     stable = [i for i, e in enumerate(sim.equilibria) if e.kind.stable]
     assert len(stable) == 1
     truth = (sim.fate == Fate.CONVERGED) & (sim.equilibrium_index == stable[0])
@@ -82,7 +95,7 @@ def test_brute_force_check_has_teeth(default_params):
     wrong = compute_basin(default_params, 0.0, 20.0)
     rng = np.random.default_rng(20260101)
     x = np.column_stack([rng.uniform(-0.6, 0.1, 2000), rng.uniform(-0.8, 0.3, 2000)])
-    sim = integrate_states(default_params, x, 0.03, 20.0, None, IntegrationOptions(t_max=100.0))
+    sim = _simulated(default_params, x, 0.03, 20.0, 0.3, 100.0)  # the near-fold case's
     truth = sim.fate == Fate.CONVERGED
     far = np.abs(wrong.signed_distance(x[:, 0], x[:, 1], 20.0)) > 0.001
     assert np.mean(wrong.contains(x[far, 0], x[far, 1], 20.0) == truth[far]) < 0.95
