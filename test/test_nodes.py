@@ -170,6 +170,10 @@ def _state(seq: int, stamp: float, beta=0.0, r=0.0, delta=0.0, speed=20.0) -> Ve
 @pytest.mark.parametrize("reliability", ["reliable", "best_effort"])
 def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, region_path,
                                                      reliability):
+    # loaded before the monitor starts: loading it between the monitor's start and the first
+    # state took longer than the monitor's stale timeout on a busy machine (a STALE status
+    # with source_sequence 0 then stood for state 0)
+    region = load_region(region_path, load_preset(REPO / "config/vehicle.yaml").hash)
     probe.subscribe(StabilityStatus, topics["stability"])
     statuses = probe.received[topics["stability"]]
     pub = probe.node.create_publisher(VehicleState, topics["state"],
@@ -189,7 +193,6 @@ def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, r
         (_state(6, 0.06, speed=-3.0), Level.INVALID),
         (_state(7, 0.07), None),
     ]
-    region = load_region(region_path, load_preset(REPO / "config/vehicle.yaml").hash)
     for msg, expected in feed:
         # re-publish until its status arrives (best effort may drop the very first ones)
         def got() -> bool:
