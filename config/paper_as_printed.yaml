@@ -114,6 +114,7 @@
       steering_margin_fraction: 0.1        # LOW_MARGIN below this fraction of the critical angle [-]
       speed_margin_threshold: 1.0          # LOW_MARGIN below this speed margin [m/s]
       basin_depth_fraction: 0.5            # LOW_MARGIN below this fraction of the basin depth [-]
+      grip_margin_fraction: 0.1           # LOW_MARGIN (plough) below this fraction of the grip limit [-]
       mu_interval: [0.1, 1.0]              # friction range of the worst case when mu is unknown [-]
       mu_samples: 10                       # friction values scanned
       sideslip_sigma_factor: 2.0           # k: worst case over beta +- k sideslip_angle_stddev

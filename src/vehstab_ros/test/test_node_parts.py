@@ -14,7 +14,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
+from vehstab_core.model.axle import Axle
 from vehstab_core.region.assess import Assessment, Level
+from vehstab_core.region.grip import LimitKind
 from vehstab_core.sim.simulation import Sample
 from vehstab_ros import paths
 from vehstab_ros.bringup import BRINGUP_SPECS, NODES, ScenarioRecord
@@ -245,9 +247,20 @@ def test_status_carries_the_assessment_and_its_source():
     assert math.isnan(msg.time_to_loss_of_control)  # not computed
     assert status_to_msg(replace(a, time_to_loss_s=1.25), 6, src, seconds_to_stamp(1.0)
                          ).time_to_loss_of_control == 1.25
-    assert math.isnan(msg.lateral_acceleration_margin)  # not in the core's Assessment yet
+    assert math.isnan(msg.lateral_acceleration_margin)  # not known: NaN / NONE
     assert (msg.limit_kind, msg.saturating_axle) == (StabilityStatus.LIMIT_NONE,
                                                      StabilityStatus.AXLE_NONE)
+    plough = status_to_msg(replace(a, lateral_acceleration_margin=0.8,
+                                   limit_kind=LimitKind.PLOUGH, saturating_axle=Axle.FRONT),
+                           6, src, seconds_to_stamp(1.0))
+    assert plough.lateral_acceleration_margin == 0.8
+    assert (plough.limit_kind, plough.saturating_axle) == (StabilityStatus.LIMIT_PLOUGH,
+                                                           StabilityStatus.AXLE_FRONT)
+    # the core's enums and the message's constants are one numbering
+    assert [int(k) for k in LimitKind] == [StabilityStatus.LIMIT_NONE, StabilityStatus.LIMIT_SPIN,
+                                           StabilityStatus.LIMIT_PLOUGH]
+    assert [int(k) for k in Axle] == [StabilityStatus.AXLE_NONE, StabilityStatus.AXLE_FRONT,
+                                      StabilityStatus.AXLE_REAR]
     # a refilled message (the monitor's one instance) equals a fresh one, whatever it held
     stale = Assessment(Level.STALE, "no state")
     from rclpy.serialization import serialize_message  # bytes: NaN != NaN in ==

@@ -134,11 +134,9 @@ def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now:
     msg.front_utilisation = float(a.front_utilisation)
     msg.rear_utilisation = float(a.rear_utilisation)
     msg.time_to_loss_of_control = float(a.time_to_loss_s)
-    # The core's Assessment does not carry these three yet (the plough-margin work adds them);
-    # until it is merged and the lead wires them here, they say "unknown" / "none".
-    msg.lateral_acceleration_margin = math.nan
-    msg.limit_kind = StabilityStatus.LIMIT_NONE
-    msg.saturating_axle = StabilityStatus.AXLE_NONE
+    msg.lateral_acceleration_margin = float(a.lateral_acceleration_margin)
+    msg.limit_kind = int(a.limit_kind)
+    msg.saturating_axle = int(a.saturating_axle)
     return msg
 
 

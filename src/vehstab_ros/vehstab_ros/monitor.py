@@ -111,6 +111,10 @@ MONITOR_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(_P + "basin_depth_fraction", _DEFAULT_OPTIONS.basin_depth_fraction,
               "LOW_MARGIN when the basin distance is below this fraction of the basin depth "
               "(the equilibrium's own distance to the basin edge)", (0.0, 1.0), unit="-"),
+    ParamSpec(_P + "grip_margin_fraction", _DEFAULT_OPTIONS.grip_margin_fraction,
+              "LOW_MARGIN (reason 'plough') when the lateral acceleration margin is below this "
+              "fraction of the steady-state grip limit, or the steering is past a plough's a_y "
+              "peak; 0 turns it off", (0.0, 1.0), unit="-"),
     ParamSpec(_P + "mu_interval", list(_DEFAULT_OPTIONS.mu_interval), "[low, high] friction "
               "scanned for the worst case when friction is unknown", unit="-"),
     ParamSpec(_P + "mu_samples", _DEFAULT_OPTIONS.mu_samples, "friction values scanned "
@@ -142,6 +146,7 @@ def _assess_options(p: dict) -> AssessOptions:
         steering_margin_fraction=p[_P + "steering_margin_fraction"],
         speed_margin_threshold=p[_P + "speed_margin_threshold"],
         basin_depth_fraction=p[_P + "basin_depth_fraction"],
+        grip_margin_fraction=p[_P + "grip_margin_fraction"],
         mu_interval=(mu_interval[0], mu_interval[1]), mu_samples=p[_P + "mu_samples"],
         sideslip_sigma_factor=p[_P + "sideslip_sigma_factor"], predict=p[_P + "predict"],
         warning_rule=WarningRule[p[_P + "warning_rule"].upper()],

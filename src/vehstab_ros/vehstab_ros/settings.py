@@ -207,6 +207,8 @@ def _model_specs() -> tuple[ParamSpec, ...]:
         "columns": ("steering angles of the region's speed structure", ""),
         "basin_steering_step": ("spacing of the region's basin grid in |delta|", "rad"),
         "basin_speeds": ("speeds of the region's basin grid", ""),
+        "loss_of_control_sideslip_angle": ("|beta| beyond which control is lost (prediction)",
+                                           "rad"),
     }
     specs += [ParamSpec(f"model.region.{k}", getattr(r, k), f"{text} (optional; validated by "
                         "vehstab_core; part of the region hash)", unit=unit)
