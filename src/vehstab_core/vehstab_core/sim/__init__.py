@@ -11,7 +11,8 @@ from .evaluation import (
     TERMINAL_UNDERSTEER_LOSS_GUARD, WARNING_HOLD_TIME, FALSE_ALARM_GUARD, FALSE_ALARM_REARM,
     loss_of_control_time, peak_slip_angle, terminal_understeer_time, path_curvature_deficit_time,
     ground_truth, hold_warning, episode_onsets, lead_times, false_alarm_count, AssessmentTrace,
-    assess_trace, trace_levels, WARNING_LEVELS
+    assess_trace, trace_levels, WARNING_LEVELS, RunLayout, hold_warning_runs, on_delay_runs,
+    onset_index_runs, lead_times_runs, false_alarm_count_runs, poisson_rate_interval, lead_at_rate
 )
 from .manoeuvres import (
     Manoeuvre, Constant, StepSteer, RampSteer, SineWithDwell, SpeedRamp, FrictionStep, Tabulated,
@@ -41,6 +42,8 @@ __all__ = [
     'FALSE_ALARM_REARM', 'loss_of_control_time', 'peak_slip_angle', 'terminal_understeer_time',
     'path_curvature_deficit_time', 'ground_truth', 'hold_warning', 'episode_onsets', 'lead_times',
     'false_alarm_count', 'AssessmentTrace', 'assess_trace', 'trace_levels', 'WARNING_LEVELS',
+    'RunLayout', 'hold_warning_runs', 'on_delay_runs', 'onset_index_runs', 'lead_times_runs',
+    'false_alarm_count_runs', 'poisson_rate_interval', 'lead_at_rate',
     'Manoeuvre', 'Constant', 'StepSteer', 'RampSteer', 'SineWithDwell', 'SpeedRamp',
     'FrictionStep', 'Tabulated', 'MANOEUVRES', 'SETTINGS_KINDS', 'critical_steering_angle',
     'manoeuvre_from_settings', 'PLANT_PACKAGE', 'PLANT_PACKAGE_VERSION', 'NOMINAL_FRICTION',

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.stats import chi2
 
 from ..region.assess import AssessOptions, Level, assess, steering_reference
 from ..errors import InputError
@@ -79,6 +80,14 @@ __all__ = [
     "assess_trace",
     "trace_levels",
     "WARNING_LEVELS",
+    "RunLayout",
+    "hold_warning_runs",
+    "on_delay_runs",
+    "onset_index_runs",
+    "lead_times_runs",
+    "false_alarm_count_runs",
+    "poisson_rate_interval",
+    "lead_at_rate",
 ]
 
 Array = NDArray[np.float64]
@@ -426,3 +435,160 @@ def trace_levels(trace: AssessmentTrace, options: AssessOptions) -> NDArray[np.i
                    np.where(trace.in_subcritical_region, Level.SUBCRITICAL,
                             np.where(low, Level.LOW_MARGIN, Level.STABLE))).astype(np.int8)
     return np.where(keep, lv, new).astype(np.int8)
+
+
+# ----------------------------------------------------------------------------------------------
+# Many runs laid end to end: the operating-point sweep on flat arrays
+# ----------------------------------------------------------------------------------------------
+#
+# The bench computes every per-state quantity once per suite and then sweeps a monitor's knob
+# over hundreds of values; per run and per knob, the functions above would cost a Python loop
+# each. The functions below do the same on the runs concatenated along one axis, a run being
+# the samples starts[j]:starts[j + 1]; a window never reaches across a run's first sample.
+# A test checks them against the per-run functions (and the hysteresis against
+# StabilityMonitor through region/series.run_monitor).
+
+
+@dataclass(frozen=True)
+class RunLayout:
+    """Where each run sits in the concatenated arrays (R runs, N samples in all)."""
+
+    starts: NDArray[np.int64]
+    """First sample of each run, and N at the end: shape (R + 1,), non-decreasing."""
+    time_step: float
+    """Uniform sampling period of every run [s]."""
+
+    def __post_init__(self) -> None:
+        s = np.asarray(self.starts, dtype=np.int64)
+        if s.ndim != 1 or s.size < 1 or s[0] != 0 or np.any(np.diff(s) < 0):
+            raise InputError("starts must be 0, ..., N (non-decreasing)")
+        if not (math.isfinite(self.time_step) and self.time_step > 0):
+            raise InputError("time_step must be finite and > 0 s")
+        object.__setattr__(self, "starts", s)
+
+    @property
+    def runs(self) -> int:
+        """R."""
+        return int(self.starts.size - 1)
+
+    @property
+    def samples(self) -> int:
+        """N."""
+        return int(self.starts[-1])
+
+    def run_start_of_sample(self) -> NDArray[np.int64]:
+        """The first sample of each sample's run, shape (N,)."""
+        return np.repeat(self.starts[:-1], np.diff(self.starts))
+
+
+def _window_count(raw: NDArray[np.bool_], layout: RunLayout, k: int) -> NDArray[np.int64]:
+    """Raw samples among the last k + 1 of each sample's run (k >= 0)."""
+    c = np.concatenate([[0], np.cumsum(raw, dtype=np.int64)])
+    i = np.arange(raw.size)
+    lo = np.maximum(i - k, layout.run_start_of_sample())
+    return c[i + 1] - c[lo]
+
+
+def hold_warning_runs(raw: ArrayLike, layout: RunLayout,
+                      hold_time: float = WARNING_HOLD_TIME) -> NDArray[np.bool_]:
+    """:func:`hold_warning` of each run of the concatenated ``raw`` (N,), at once."""
+    w = np.asarray(raw, dtype=bool)
+    if w.shape != (layout.samples,):
+        raise InputError("raw must have one sample per layout sample")
+    k = int(round(hold_time / layout.time_step)) if hold_time > 0 else 0
+    return _window_count(w, layout, k) > 0
+
+
+def on_delay_runs(raw: ArrayLike, layout: RunLayout, delay: float) -> NDArray[np.bool_]:
+    """Raw warning counted only once it has been on for ``delay`` [s] without a break (the
+    StabilityMonitor's ``unstable_delay``), per run of the concatenated ``raw`` (N,)."""
+    w = np.asarray(raw, dtype=bool)
+    k = int(round(delay / layout.time_step))
+    if k <= 0:
+        return w.copy()
+    return _window_count(w, layout, k) == k + 1
+
+
+def onset_index_runs(warn: ArrayLike, layout: RunLayout) -> NDArray[np.int64]:
+    """Index of the first sample of the warning episode in progress at each sample (N,);
+    meaningless where ``warn`` is off. Episodes end at a run's end."""
+    w = np.asarray(warn, dtype=bool)
+    idx = np.arange(w.size)
+    off = np.where(w, -1, idx)
+    first = layout.starts[:-1][np.diff(layout.starts) > 0]
+    off[first] = np.where(w[first], first - 1, first)  # a run's first sample starts afresh
+    return np.maximum.accumulate(off) + 1 if w.size else idx
+
+
+def lead_times_runs(warn: ArrayLike, layout: RunLayout, event_index: ArrayLike) -> Array:
+    """Lead time [s] per run at its event sample (R,), NaN if missed or no event (index < 0).
+
+    Same definition as :func:`lead_times`: event time minus the onset of the episode in
+    progress at the event's sample.
+    """
+    w = np.asarray(warn, dtype=bool)
+    ev = np.asarray(event_index, dtype=np.int64)
+    onset = onset_index_runs(w, layout)
+    has = ev >= 0
+    k = np.where(has, ev, 0)
+    on = has & w[k] if w.size else has & False
+    return np.where(on, (k - onset[k]) * layout.time_step, np.nan)
+
+
+def false_alarm_count_runs(warn: ArrayLike, eligible: ArrayLike, layout: RunLayout,
+                           rearm: float = FALSE_ALARM_REARM) -> int:
+    """:func:`false_alarm_count` with ``rearm`` over all runs of the concatenated arrays (N,):
+    episodes starting at an eligible sample, each counted ceil(eligible length / rearm) times."""
+    w = np.asarray(warn, dtype=bool)
+    el = np.asarray(eligible, dtype=bool)
+    onset = onset_index_runs(w, layout)
+    start = w & (onset == np.arange(w.size))
+    ok = start & el
+    if not ok.any():
+        return 0
+    ep = np.cumsum(start) - 1  # episode number of each sample (valid where w)
+    length = np.bincount(ep[w & el], minlength=int(ep[-1]) + 1) * layout.time_step
+    n = np.ceil(length[ep[ok]] / rearm - 1e-9).astype(np.int64)
+    return int(np.maximum(n, 1).sum())
+
+
+def poisson_rate_interval(count: float, exposure: float, confidence: float = 0.95
+                          ) -> tuple[float, float]:
+    """Exact (Garwood) two-sided interval of a Poisson rate from ``count`` events in
+    ``exposure`` (e.g. hours: the rate is per hour), from the chi-squared quantiles
+    (scipy.stats.chi2): [chi2(a/2; 2k) / 2, chi2(1 - a/2; 2k + 2) / 2] / exposure, a = 1 -
+    confidence; the lower end is 0 for k = 0. A fractional k (a rate read off a curve between
+    measured points, times the exposure) takes the same formula with real degrees of freedom."""
+    if not (math.isfinite(count) and count >= 0 and math.isfinite(exposure) and exposure > 0
+            and 0 < confidence < 1):
+        raise InputError("count must be >= 0, exposure > 0 and confidence in (0, 1)")
+    a = 1.0 - confidence
+    lo = 0.0 if count == 0 else float(chi2.ppf(a / 2, 2 * count)) / 2
+    hi = float(chi2.ppf(1 - a / 2, 2 * count + 2)) / 2
+    return lo / exposure, hi / exposure
+
+
+def lead_at_rate(rates: ArrayLike, leads: ArrayLike, target: float) -> tuple[float, int, int]:
+    """Median lead at a false-alarm rate on an operating-point curve, interpolated only
+    between measured points: (lead [s], index below, index above).
+
+    ``rates`` [1/h] and ``leads`` [s] are the curve's measured points (any order; NaN lead:
+    no event detected). Of the points at or below ``target`` the one with the longest lead,
+    and of those above it the one with the lowest rate, are joined by a straight line in the
+    rate; the lead is read off at ``target``. A point exactly at the target is taken as it is
+    (both indices the same). (NaN, -1, -1) when no measured point lies at or below the
+    target, or none at or above it (no extrapolation).
+    """
+    r = np.asarray(rates, dtype=float)
+    ld = np.asarray(leads, dtype=float)
+    ok = np.isfinite(r) & np.isfinite(ld)
+    below = np.flatnonzero(ok & (r <= target))
+    above = np.flatnonzero(ok & (r >= target))
+    if below.size == 0 or above.size == 0:
+        return math.nan, -1, -1
+    lo = int(below[np.argmax(ld[below])])
+    hi = int(above[np.argmin(r[above])])
+    if r[lo] == target or r[hi] == r[lo]:
+        return float(ld[lo]), lo, lo
+    w = (target - r[lo]) / (r[hi] - r[lo])
+    return float(ld[lo] + w * (ld[hi] - ld[lo])), lo, hi

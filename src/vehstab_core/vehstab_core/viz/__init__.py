@@ -1,6 +1,7 @@
 """Presentation (optional extras): matplotlib figures, rerun recordings and live views, region overlays."""
 
 from .canvas import new_figure, save_figure
+from .early_warning import MONITOR_STYLE, plot_operating_points
 from .figures import plot_diagram, plot_diagrams, plot_boundary
 from .fit_figures import plot_fit, plot_sideslip
 from .fleet_figures import plot_critical_angles, write_report, WORST_EPISODES
@@ -15,7 +16,7 @@ from .rerun_view import (
 )
 
 __all__ = [
-    'new_figure', 'save_figure', 'plot_diagram', 'plot_diagrams', 'plot_boundary', 'plot_fit',
+    'new_figure', 'save_figure', 'MONITOR_STYLE', 'plot_operating_points', 'plot_diagram', 'plot_diagrams', 'plot_boundary', 'plot_fit',
     'plot_sideslip', 'plot_critical_angles', 'write_report', 'WORST_EPISODES', 'plot_limits',
     'RegionFileOverlay', 'load_overlay', 'plot_phase_portrait', 'plot_cycle_family',
     'plot_subcritical_band', 'DEFAULT_VIEWER_URL', 'LiveOptions', 'LiveSummary', 'LiveRerunView',
