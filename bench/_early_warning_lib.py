@@ -1,41 +1,35 @@
-"""Scenarios, simulation and scoring of the early-warning bench (``bench/early_warning.py``).
+"""Scenarios, per-state quantities and scoring of the early-warning bench (``bench/early_warning.py``).
 
 Everything that decides *what happened* comes from :mod:`vehstab_core.sim.evaluation` (the simulated
 trajectory alone); the monitors only warn. Definitions, scenario matrix and the frozen
-thresholds are documented in ``docs/early_warning.md``.
+settings are documented in ``docs/early_warning.md``.
 
-Frozen before any evaluation run (and not changed by looking at results):
+Design for cost: the quantities a monitor's decision needs are computed once per state and
+suite (:class:`Suite`: the envelopes' ratios, vehstab's static level and, where that level is
+UNSTABLE, its predicted time to loss), cached under ``out/early_warning/`` keyed by the inputs
+and the code, and every operating point of every monitor is then a threshold on those arrays
+plus the hysteresis (:func:`vehstab_core.sim.evaluation.hold_warning_runs`, equal to the
+StabilityMonitor's on a test).
 
-* both monitors' thresholds: the envelope's from its sources (:class:`EnvelopeOptions`), ours
-  the design values of :class:`AssessOptions`; the sweeps only scale them;
-* the scenario matrix below, the near-limit drive generator and its seeds: evaluation seeds
-  start at :data:`EVAL_SEED`; the generator was checked (drives must not lose control on the
-  nominal vehicle) on the seeds from :data:`TUNING_SEED` only;
-* the warning definitions and the hysteresis (StabilityMonitor's 0.3 s).
+Frozen before the scoring run (and not changed by looking at its results):
+
+* the monitors' knobs and their sweep grids (:data:`MONITORS`), the hysteresis (0.3 s);
+* the scenario matrix below and the near-limit drive generator; the *scoring* seeds of the
+  own-model suite start at :data:`EVAL_SEED` (fresh: 1000+ and 2000+ were read by earlier
+  evaluations), the generator was checked on the *tuning* seeds from :data:`TUNING_SEED` only.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from vehstab_core.region.assess import AssessOptions
-from vehstab_core.sim.envelope import EnvelopeOptions, check_envelope
-from vehstab_core.sim.evaluation import (FALSE_ALARM_GUARD, FALSE_ALARM_REARM, WARNING_HOLD_TIME,
-                                     WARNING_LEVELS, AssessmentTrace, assess_trace,
-                                     episode_onsets, false_alarm_count,
-                                     ground_truth, hold_warning, lead_times, trace_levels)
 from vehstab_core.sim.manoeuvres import (FrictionStep, RampSteer, SineWithDwell, StepSteer,
-                                     critical_steering_angle)
-from vehstab_core.region.table import load_region
-from vehstab_core.sim.simulation import Inputs, SimulationOptions, TrueVehicle, simulate
+                                         critical_steering_angle)
+from vehstab_core.sim.simulation import Inputs
 
 # ---------------------------------------------------------------------------------------------
 # The frozen scenario matrix
@@ -66,60 +60,16 @@ MU_DROP_TIME = 8.0
 """Time of the drop [s] (the turn is entered over 2 s from t = 1 s)."""
 MU_DROP_TOLD = ("at_once", "unaware")
 """What the monitors are told after the drop: the new friction at once, or still the old one."""
-NEAR_LIMIT_DRIVES = 30
+NEAR_LIMIT_DRIVES = 300
 NEAR_LIMIT_DRIVE_S = 120.0
-"""Near-limit driving per friction: 30 drives x 120 s = 1 simulated hour."""
-ROBUST_NEAR_LIMIT_DRIVES = NEAR_LIMIT_DRIVES
-"""Near-limit drives per friction in each robustness variant (30 x 120 s = 1 simulated hour)."""
-EVAL_SEED = 2000
-"""First seed of the evaluated near-limit drives (seed = EVAL_SEED + 100 * friction index + k).
-2000 since the relative thresholds and the equilibrium-relative basin rule: seeds 1000-1129
-evaluated the earlier monitor, whose results were read before it was changed, so they are
-spent; the new monitor is scored on drives nobody has looked at."""
+"""Near-limit driving per friction: 300 drives x 120 s = 10 simulated hours (20 h in all)."""
+EVAL_SEED = 3000
+"""First scoring seed of the near-limit drives (seed = EVAL_SEED + 1000 * friction index + k).
+Fresh: seeds 1000-1129 and 2000-2129 were scored by the earlier evaluations and read."""
 TUNING_SEED = 0
-"""First seed of the drives used to check the generator (never evaluated)."""
-NOISE_SEED = 4242
-"""Seed of the measurement noise."""
-NOISE = (0.0035, 0.0035)
-"""sigma of the noise on the published beta [rad] and r [rad/s] (0.2 deg, 0.2 deg/s)."""
+"""First seed of the drives used to check the generator (never scored)."""
 END_AFTER_LOSS = 0.5
 """Monitors are scored up to this long after a loss of control [s]."""
-
-# sweeps (scales of the frozen thresholds)
-VEHSTAB_SCALES = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
-"""Factors on all three LOW_MARGIN thresholds of AssessOptions (1 = design)."""
-ENVELOPE_SCALES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.4)
-"""Factors on the envelope's safety factor 0.85 and band limit 1 (1 = the sources')."""
-VEHSTAB_DEPTHS = (0.0, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05)
-"""Depths past the fold or outside the basin at which UNSTABLE counts [rad] (sweep only)."""
-
-
-@dataclass(frozen=True)
-class Variant:
-    """How the simulated car and the monitors' information differ from the nominal case."""
-
-    name: str
-    true_vehicle: TrueVehicle = TrueVehicle()
-    mu_bias: float = 1.0
-    """Factor on the friction both monitors are told [-]."""
-    noise: tuple[float, float] = (0.0, 0.0)
-    """sigma of the noise on the published (beta [rad], r [rad/s])."""
-
-
-VARIANTS = (
-    Variant("nominal"),
-    Variant("mass+10%", TrueVehicle(mass_factor=1.1)),
-    Variant("mass-10%", TrueVehicle(mass_factor=0.9)),
-    Variant("yaw_inertia+10%", TrueVehicle(yaw_inertia_factor=1.1)),
-    Variant("yaw_inertia-10%", TrueVehicle(yaw_inertia_factor=0.9)),
-    Variant("tyre_B+10%", TrueVehicle(tyre_b_factor=1.1)),
-    Variant("tyre_B-10%", TrueVehicle(tyre_b_factor=0.9)),
-    Variant("tyre_D+10%", TrueVehicle(tyre_d_factor=1.1)),
-    Variant("tyre_D-10%", TrueVehicle(tyre_d_factor=0.9)),
-    Variant("mu_told+20%", mu_bias=1.2),
-    Variant("mu_told-20%", mu_bias=0.8),
-    Variant("noise", noise=NOISE),
-)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -350,7 +300,7 @@ def mu_drop_batches(crit: Critical) -> list[Batch]:
 def near_limit_batches(crit: Critical, drives: int, seed0: int = EVAL_SEED) -> list[Batch]:
     out = []
     for i, mu in enumerate(MUS):
-        seeds = [seed0 + 100 * i + k for k in range(drives)]
+        seeds = [seed0 + 1000 * i + k for k in range(drives)]
         man, meta = near_limit_batch(seeds, mu, crit)
         out.append(Batch("near_limit", man, NEAR_LIMIT_DRIVE_S, meta, stop_on_spin=False))
     return out
@@ -361,254 +311,421 @@ def all_batches(crit: Critical, near_limit_drives: int = NEAR_LIMIT_DRIVES) -> l
             + near_limit_batches(crit, near_limit_drives))
 
 
+
+
 # ---------------------------------------------------------------------------------------------
-# Running: simulate, ground truth, envelope (vectorised), ours (assess per sample, 2 processes)
+# A suite's runs as flat arrays: the per-state quantities, computed once
 # ---------------------------------------------------------------------------------------------
 
 
 @dataclass
-class RunData:
-    """One scored run: the trajectory's ground truth and both monitors' raw outputs."""
+class RunRecord:
+    """One run as both monitors see it, with its ground truth (before concatenation)."""
 
     family: str
     meta: dict
-    time: np.ndarray
-    loss_time: float
-    """Loss of control (|beta| > 0.3 rad), NaN if none [s]."""
-    spin_time: float
-    """Simulator's spin-out (|beta| > 0.6 rad), NaN if none [s]."""
-    understeer_time: float
-    """Terminal understeer onset, NaN if none [s]."""
+    steering_angle: np.ndarray
+    """delta the monitors see [rad], 100 Hz from t = 0."""
+    longitudinal_speed: np.ndarray
+    sideslip_angle: np.ndarray
+    """Published beta [rad]."""
+    yaw_rate: np.ndarray
+    mu_told: np.ndarray
+    """Friction the monitors are told [-]."""
     env_ratio: np.ndarray
+    """Production envelope: |r| / (0.85 mu g / V_x) [-]."""
     env_index: np.ndarray
-    trace: AssessmentTrace | None = None
-    max_abs_beta: float = 0.0
-    sideslip_angle: np.ndarray | None = None
-    """Simulated (true) beta [rad] (for figures)."""
-    inputs: tuple | None = None
-    """(delta, V_x, published beta, published r, friction told) per sample: what both saw."""
+    """Production envelope: |2.49 dbeta/dt + 9.55 beta| [-]."""
+    loss_time: float
+    """First |beta| > 0.3 rad of the true trajectory [s], NaN if none."""
+    plough_time: float
+    """Terminal-understeer onset [s], NaN if none."""
+    critical_time: float
+    """When the family's critical input begins [s] (an episode on before it is *standing*)."""
 
+
+ARRAYS = ("steering_angle", "longitudinal_speed", "sideslip_angle", "yaw_rate", "mu_told",
+          "env_ratio", "env_index")
+STATE_ARRAYS = ARRAYS + ("stanford_ratio", "level", "time_to_loss")
+
+
+@dataclass
+class Suite:
+    """All runs of a suite end to end (R runs, N samples) with every per-state quantity."""
+
+    name: str
+    starts: np.ndarray
+    """(R + 1,) first sample of each run, N at the end."""
+    time_step: float
+    family: list
+    meta: list
+    loss_index: np.ndarray
+    """(R,) sample of the loss of control, -1 if none."""
+    plough_index: np.ndarray
+    critical_index: np.ndarray
+    """(R,) first sample at or after the critical input's start (0 for benign driving)."""
+    benign: np.ndarray
+    """(R,) near-limit (benign) driving: where false alarms are counted."""
+    arrays: dict
+    """STATE_ARRAYS -> (N,) arrays; ``level`` the static level, ``time_to_loss`` [s] where
+    that level is UNSTABLE (NaN elsewhere and where unknown), ``stanford_ratio`` the larger of
+    the Stanford envelope's two ratios at scale 1."""
+    info: dict
+    """How the suite was made (counts, exclusions, costs)."""
+
+    @property
+    def samples(self) -> int:
+        return int(self.starts[-1])
+
+    def eligible(self) -> np.ndarray:
+        """(N,) samples where a warning episode that starts is a false alarm: benign driving,
+        more than FALSE_ALARM_GUARD before any loss of control."""
+        from vehstab_core.sim.evaluation import FALSE_ALARM_GUARD
+
+        n = np.diff(self.starts)
+        run = np.repeat(np.arange(n.size), n)
+        k = np.arange(self.samples) - self.starts[:-1][run]
+        guard = int(round(FALSE_ALARM_GUARD / self.time_step))
+        limit = np.where(self.loss_index >= 0, self.loss_index - self.starts[:-1] - guard,
+                         np.iinfo(np.int64).max)
+        return self.benign[run] & (k < limit[run])
+
+    def hours(self) -> float:
+        return float(np.count_nonzero(self.eligible())) * self.time_step / 3600.0
+
+
+def _index(t_event: float, step: float, n: int) -> int:
+    """First sample with time >= t_event (the lead-time convention), -1 for NaN/beyond."""
+    if not math.isfinite(t_event):
+        return -1
+    k = int(math.ceil(t_event / step - 1e-9))
+    return k if k < n else -1
+
+
+def concatenate(name: str, records: list[RunRecord], step: float, info: dict) -> Suite:
+    """The records end to end (per-state quantities other than theirs are filled later)."""
+    n = np.array([r.steering_angle.size for r in records], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(n)]).astype(np.int64)
+    loss = np.array([_index(r.loss_time, step, k) for r, k in zip(records, n)], np.int64)
+    plough = np.array([_index(r.plough_time, step, k) for r, k in zip(records, n)], np.int64)
+    crit = np.array([max(_index(r.critical_time, step, k), 0) if math.isfinite(r.critical_time)
+                     else 0 for r, k in zip(records, n)], np.int64)
+    arrays = {k: np.concatenate([getattr(r, k) for r in records]) for k in ARRAYS}
+    return Suite(name, starts, step, [r.family for r in records], [r.meta for r in records],
+                 np.where(loss >= 0, loss + starts[:-1], -1),
+                 np.where(plough >= 0, plough + starts[:-1], -1), crit + starts[:-1],
+                 np.array([r.family == "near_limit" for r in records]), arrays, info)
+
+
+def save_suite(suite: Suite, path) -> None:
+    import json
+
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, starts=suite.starts, loss_index=suite.loss_index,
+             plough_index=suite.plough_index, critical_index=suite.critical_index,
+             benign=suite.benign, header=json.dumps({
+                 "name": suite.name, "time_step": suite.time_step, "family": suite.family,
+                 "meta": suite.meta, "info": suite.info}),
+             **{f"a_{k}": v for k, v in suite.arrays.items()})
+    tmp.replace(path)
+
+
+def load_suite(path) -> Suite:
+    import json
+
+    with np.load(path, allow_pickle=False) as z:
+        h = json.loads(str(z["header"]))
+        arrays = {k[2:]: z[k] for k in z.files if k.startswith("a_")}
+        return Suite(h["name"], z["starts"], h["time_step"], h["family"], h["meta"],
+                     z["loss_index"], z["plough_index"], z["critical_index"], z["benign"],
+                     arrays, h["info"])
+
+
+# ---------------------------------------------------------------------------------------------
+# The own-model suite: the single-track model as the truth (batched simulation)
+# ---------------------------------------------------------------------------------------------
+
+
+def own_model_records(params, batches: list[Batch]) -> list[RunRecord]:
+    """Simulate the batches (noise-free, nominal car) and cut them into runs."""
+    from vehstab_core.sim.envelope import check_envelope
+    from vehstab_core.sim.evaluation import ground_truth
+    from vehstab_core.sim.simulation import SimulationOptions, simulate
+
+    out = []
+    for batch in batches:
+        traj = simulate(params, batch.manoeuvre, batch.duration, SimulationOptions(step=STEP),
+                        stop_on_spin=batch.stop_on_spin)
+        t = traj.time
+        loss, plough = ground_truth(t, params, traj.sideslip_angle, traj.yaw_rate,
+                                    traj.steering_angle, traj.longitudinal_speed)
+        told = traj.mu if batch.told_mu is None else batch.told_mu(t, traj.mu)
+        env = check_envelope(t, traj.measured_sideslip_angle, traj.measured_yaw_rate,
+                             traj.longitudinal_speed, told)
+        for j, meta in enumerate(batch.runs):
+            end = t[-1] if not np.isfinite(loss[j]) else min(t[-1], loss[j] + END_AFTER_LOSS)
+            n = int(np.searchsorted(t, end + 1e-9, side="right"))
+            col = lambda a: np.ascontiguousarray(a[:n, j], dtype=float)  # noqa: E731
+            out.append(RunRecord(
+                batch.family, dict(meta), col(traj.steering_angle), col(traj.longitudinal_speed),
+                col(traj.measured_sideslip_angle), col(traj.measured_yaw_rate), col(told),
+                col(env.yaw_rate_ratio), col(env.phase_plane_index), float(loss[j]),
+                float(plough[j]), MANOEUVRE_START[batch.family]))
+        del traj
+    return out
+
+
+MANOEUVRE_START = {"ramp_steer": 1.0, "sine_with_dwell": 1.0, "step_steer": 1.0,
+                   "mu_drop": MU_DROP_TIME, "near_limit": -math.inf}
+"""When each family's critical input begins [s]: a warning already on before it is *standing*."""
+
+
+# ---------------------------------------------------------------------------------------------
+# The plant suite: CommonRoad's multi-body car as the truth (cached plant runs)
+# ---------------------------------------------------------------------------------------------
+
+
+def plant_records(jobs, runs) -> tuple[list[RunRecord], list[dict]]:
+    """Records of the valid plant runs and the list of the excluded (invalid) ones."""
+    from vehstab_core.sim.envelope import check_envelope
+    import _early_warning_plant as W
+
+    by_cmd = {}
+    for cmd, run in zip(W.unique_commands(jobs), runs):
+        by_cmd[id(cmd)] = run
+    records, excluded = [], []
+    for job in jobs:
+        run = by_cmd[id(job.command)]
+        if not run.valid:
+            excluded.append({"family": job.family, **job.meta, "status": run.status.value,
+                             "end_s": round(float(run.end_time), 3)})
+            continue
+        n = run.time.size
+        if run.status.value != "completed":  # lost control, then lifted a wheel: cut at the lift
+            n = int(np.searchsorted(run.time, run.end_time, side="left"))
+        told = run.mu[:n].copy()
+        if job.told_before_drop:
+            told[:] = run.mu[0]
+        t = run.time[:n]
+        b, r, v = run.sideslip_angle[:n], run.yaw_rate[:n], run.longitudinal_speed[:n]
+        env = check_envelope(t, b, r, v, told)
+        meta = {**job.meta, "status": run.status.value,
+                "steering_clipped_fraction": round(run.steering_clipped_fraction, 4),
+                "max_steering_error_rad": round(run.max_steering_error, 5)}
+        records.append(RunRecord(job.family, meta, run.steering_angle[:n].copy(), v.copy(),
+                                 b.copy(), r.copy(), told, np.asarray(env.yaw_rate_ratio, float),
+                                 np.asarray(env.phase_plane_index, float), float(run.loss_time),
+                                 float(run.understeer_time), W.MANOEUVRE_START[job.family]))
+    return records, excluded
+
+
+# ---------------------------------------------------------------------------------------------
+# vehstab's per-state quantities (2 processes): static level and the predicted time to loss
+# ---------------------------------------------------------------------------------------------
 
 _REGION = None
 
 
 def _init_worker(path: str, expected_hash: str) -> None:
     global _REGION
+    from vehstab_core.region.table import load_region
+
     _REGION = load_region(path, expected_hash)
 
 
-def _trace_chunk(args) -> AssessmentTrace:
+def _assess_chunk(args):
+    """(static level, time to loss where UNSTABLE, scalar/batch level disagreements)."""
+    from vehstab_core.region.assess import AssessOptions, Level, assess
+    from vehstab_core.region.batch import assess_batch
+
     d, v, b, r, mu = args
-    return assess_trace(_REGION, d, v, b, r, mu, AssessOptions())
+    level = assess_batch(_REGION, d, v, b, r, mu).level.astype(np.int8)
+    ttl = np.full(d.size, np.nan)
+    opt = AssessOptions(predict=True)
+    differ = 0
+    for i in np.flatnonzero(level == int(Level.UNSTABLE)).tolist():
+        a = assess(_REGION, float(d[i]), float(v[i]), float(b[i]), float(r[i]), float(mu[i]),
+                   0.0, opt)
+        ttl[i] = a.time_to_loss_s
+        differ += a.level is not Level.UNSTABLE
+    return level, ttl, differ
 
 
-_TRACE_ARRAYS = [f.name for f in dataclasses.fields(AssessmentTrace) if f.name != "has_basins"]
+def vehstab_quantities(suite: Suite, region_path, region_hash: str, workers: int) -> dict:
+    """Fill the suite's ``level`` and ``time_to_loss`` arrays; returns counts and cost."""
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    a = suite.arrays
+    cols = [a[k] for k in ("steering_angle", "longitudinal_speed", "sideslip_angle",
+                           "yaw_rate", "mu_told")]
+    n = suite.samples
+    edges = np.linspace(0, n, max(workers * 8, n // 50000 + 1) + 1).astype(int)
+    chunks = [tuple(c[i:j] for c in cols) for i, j in zip(edges[:-1], edges[1:]) if j > i]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max(1, workers), initializer=_init_worker,
+                             initargs=(str(region_path), region_hash)) as pool:
+        parts = list(pool.map(_assess_chunk, chunks))
+    a["level"] = np.concatenate([p[0] for p in parts])
+    a["time_to_loss"] = np.concatenate([p[1] for p in parts])
+    return {"assess_wall_s": round(time.perf_counter() - t0, 1), "states": n,
+            "static_unstable_states": int(np.count_nonzero(a["level"] == _unstable_value())),
+            "scalar_disagrees_with_batch": int(sum(p[2] for p in parts))}
 
 
-def _concat_traces(parts: list[AssessmentTrace]) -> AssessmentTrace:
-    return AssessmentTrace(has_basins=parts[0].has_basins, **{
-        k: np.concatenate([getattr(p, k) for p in parts]) for k in _TRACE_ARRAYS})
+def _unstable_value() -> int:
+    from vehstab_core.region.assess import Level
+
+    return int(Level.UNSTABLE)
 
 
-def _slice_trace(tr: AssessmentTrace, a: int, b: int) -> AssessmentTrace:
-    return AssessmentTrace(has_basins=tr.has_basins,
-                           **{k: getattr(tr, k)[a:b] for k in _TRACE_ARRAYS})
+def stanford_ratio(suite: Suite, params) -> None:
+    """Fill ``stanford_ratio``: max(|r| / (mu g / V_x), |alpha_r| / alpha_r,peak) at scale 1."""
+    from vehstab_core.sim.stanford_envelope import StanfordEnvelopeOptions, check_stanford_envelope
 
-
-class Runner:
-    """Runs batches under a variant; ours in a pool of worker processes."""
-
-    def __init__(self, params, region_path: Path, region_hash: str, workers: int) -> None:
-        self.params = params
-        self.path = str(region_path)
-        self.hash = region_hash
-        self.workers = max(1, workers)
-        self.pool = ProcessPoolExecutor(self.workers, initializer=_init_worker,
-                                        initargs=(self.path, self.hash))
-        self.sim_seconds = 0.0
-        self.assess_seconds = 0.0
-        self.assess_calls = 0
-
-    def close(self) -> None:
-        self.pool.shutdown()
-
-    def run(self, batches: list[Batch], variant: Variant) -> list[RunData]:
-        import time as _time
-
-        runs: list[RunData] = []
-        pending: list[tuple[int, tuple]] = []
-        for batch in batches:
-            t0 = _time.perf_counter()
-            opts = SimulationOptions(step=STEP, sideslip_angle_noise=variant.noise[0],
-                                     yaw_rate_noise=variant.noise[1], seed=NOISE_SEED)
-            traj = simulate(self.params, batch.manoeuvre, batch.duration, opts,
-                            true_vehicle=variant.true_vehicle, stop_on_spin=batch.stop_on_spin)
-            self.sim_seconds += _time.perf_counter() - t0
-            t = traj.time
-            true_params = variant.true_vehicle.apply(self.params)
-            loss, under = ground_truth(t, true_params, traj.sideslip_angle, traj.yaw_rate,
-                                       traj.steering_angle, traj.longitudinal_speed)
-            told = traj.mu if batch.told_mu is None else batch.told_mu(t, traj.mu)
-            told = told * variant.mu_bias
-            env = check_envelope(t, traj.measured_sideslip_angle, traj.measured_yaw_rate,
-                                 traj.longitudinal_speed, told)
-            for j, meta in enumerate(batch.runs):
-                end_t = t[-1] if not np.isfinite(loss[j]) else min(t[-1], loss[j] + END_AFTER_LOSS)
-                n = int(np.searchsorted(t, end_t + 1e-9, side="right"))
-                rd = RunData(batch.family, dict(meta), t[:n], float(loss[j]),
-                             float(traj.spin_time[j]), float(under[j]),
-                             env.yaw_rate_ratio[:n, j].copy(), env.phase_plane_index[:n, j].copy(),
-                             max_abs_beta=float(np.max(np.abs(traj.sideslip_angle[:n, j]))),
-                             sideslip_angle=traj.sideslip_angle[:n, j].copy())
-                rd.inputs = (traj.steering_angle[:n, j].copy(),
-                             traj.longitudinal_speed[:n, j].copy(),
-                             traj.measured_sideslip_angle[:n, j].copy(),
-                             traj.measured_yaw_rate[:n, j].copy(), told[:n, j].copy())
-                runs.append(rd)
-                pending.append((len(runs) - 1, rd.inputs))
-        # ours: all samples of this variant in chunks over the pool
-        t0 = _time.perf_counter()
-        flat = [np.concatenate([p[1][k] for p in pending]) for k in range(5)]
-        total = flat[0].size
-        nchunk = max(self.workers * 4, total // 20000 + 1)
-        edges = np.linspace(0, total, nchunk + 1).astype(int)
-        chunks = [tuple(f[a:b] for f in flat) for a, b in zip(edges[:-1], edges[1:]) if b > a]
-        trace = _concat_traces(list(self.pool.map(_trace_chunk, chunks)))
-        self.assess_seconds += _time.perf_counter() - t0
-        self.assess_calls += total
-        pos = 0
-        for idx, args in pending:
-            n = args[0].size
-            runs[idx].trace = _slice_trace(trace, pos, pos + n)
-            pos += n
-        return runs
+    a = suite.arrays
+    res = check_stanford_envelope(a["sideslip_angle"], a["yaw_rate"], a["longitudinal_speed"],
+                                  a["mu_told"], StanfordEnvelopeOptions.from_params(params))
+    a["stanford_ratio"] = np.maximum(res.yaw_rate_ratio, res.rear_slip_ratio)
 
 
 # ---------------------------------------------------------------------------------------------
-# Warnings and scores
+# The monitors, their knobs and the frozen sweep grids
 # ---------------------------------------------------------------------------------------------
 
-MANOEUVRE_START = {"ramp_steer": 1.0, "sine_with_dwell": 1.0, "step_steer": 1.0,
-                   "mu_drop": MU_DROP_TIME, "near_limit": -math.inf}
-"""When each family's critical input begins [s]: a warning already on before it is *standing*."""
-PERSISTENCE_GRID = tuple(round(0.05 * k, 2) for k in range(41))
-"""Persistence times tried for the equal-false-alarm variant of ours [s] (0 to 2 s)."""
-DEPTH_GRID = tuple(round(0.0005 * k, 4) for k in range(41))
-"""Depths tried for the equal-false-alarm depth variant of ours [rad] (0 to 0.02 rad)."""
+
+def _grid(lo: float, hi: float, n: int) -> tuple[float, ...]:
+    return tuple(float(x) for x in np.round(np.geomspace(lo, hi, n), 4))
 
 
-def persist(raw: np.ndarray, time: np.ndarray, tau: float) -> np.ndarray:
-    """Raw warning that has been on for at least ``tau`` [s] (all of the last round(tau/dt) steps)."""
-    k = int(round(tau / STEP))
-    if k <= 0:
-        return raw
-    c = np.cumsum(raw, axis=0, dtype=np.int64)
-    lag = np.zeros_like(c)
-    lag[k + 1:] = c[:-k - 1]
-    return (c - lag) == k + 1
+@dataclass(frozen=True)
+class Monitor:
+    """A monitor's raw warning as a function of its one knob, on a suite's per-state arrays."""
+
+    name: str
+    knob: str
+    grid: tuple[float, ...]
+    description: str
+    raw: Callable[[Suite, float], np.ndarray]
+    on_delay: bool = False
+    """The knob is the on-delay of the raw warning [s] (StabilityMonitor.unstable_delay)."""
 
 
-def _vehstab_raw(run: RunData, scale: float, levels: str) -> np.ndarray:
-    if scale == 1.0:
-        lv = run.trace.level
-    else:
-        d = AssessOptions()
-        lv = trace_levels(run.trace, replace(
-            d, steering_margin_fraction=d.steering_margin_fraction * scale,
-            speed_margin_threshold=d.speed_margin_threshold * scale,
-            basin_depth_fraction=d.basin_depth_fraction * scale))
-    return np.isin(lv, [int(x) for x in WARNING_LEVELS[levels]])
+def _predictive(s: Suite, horizon: float) -> np.ndarray:
+    # the PREDICTIVE rule of region/assess.py: a static UNSTABLE stays UNSTABLE when the loss
+    # is predicted within the horizon, or when the prediction is unknown (NaN)
+    a = s.arrays
+    return (a["level"] == _unstable_value()) & ~(a["time_to_loss"] > horizon)
 
 
-def vehstab_warning(run: RunData, scale: float = 1.0, levels: str = "low_margin",
-                    tau: float = 0.0) -> np.ndarray:
-    """Reported warning of ours: level in WARNING_LEVELS[levels] (thresholds x ``scale``), held
-    for ``tau`` s before it counts, then StabilityMonitor hysteresis."""
-    raw = persist(_vehstab_raw(run, scale, levels), run.time, tau)
-    return hold_warning(raw, run.time, WARNING_HOLD_TIME)
+MONITORS = (
+    Monitor("vehstab_predictive", "prediction_horizon_s",
+            (0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.25, 1.5, 1.75,
+             2.0, 2.5, 3.0, 4.0, 5.0, 6.0),
+            "level UNSTABLE under the PREDICTIVE rule (static UNSTABLE and time_to_loss_s <= "
+            "horizon, or unknown), StabilityMonitor hysteresis 0.3 s", _predictive),
+    Monitor("vehstab_static", "unstable_delay_s", tuple(round(0.1 * k, 1) for k in range(31)),
+            "level UNSTABLE under the STATIC rule, reported after the on-delay "
+            "(StabilityMonitor.unstable_delay), hysteresis 0.3 s",
+            lambda s, k: s.arrays["level"] == _unstable_value(), on_delay=True),
+    Monitor("envelope", "threshold_scale", _grid(0.5, 6.0, 40),
+            "production envelope: |r| > s 0.85 mu g / V_x or |2.49 dbeta/dt + 9.55 beta| >= s "
+            "(s = 1: the sources' tuning), hysteresis 0.3 s",
+            lambda s, k: (s.arrays["env_ratio"] > k) | (s.arrays["env_index"] >= k)),
+    Monitor("stanford_envelope", "scale", _grid(0.5, 6.0, 40),
+            "Stanford envelope (frozen sim/stanford_envelope.py): |r| > s mu g / V_x or "
+            "|beta - l_r r / V_x| > s alpha_r,peak of the preset's rear tyre, hysteresis 0.3 s",
+            lambda s, k: s.arrays["stanford_ratio"] > k),
+)
+"""The monitors scored and their knobs' sweep grids (frozen before the scoring run)."""
+
+RATES_PER_HOUR = (1.0, 3.0, 10.0)
+"""False-alarm rates of the operating-point table [1/h]."""
 
 
-def vehstab_depth_warning(run: RunData, depth: float) -> np.ndarray:
-    """Ours, level UNSTABLE at least ``depth`` [rad] deep: past the fold by that much in steering
-    (no stable equilibrium) or that far outside the basin (scaled state); then the hysteresis."""
-    tr = run.trace
-    deep = np.where(~tr.has_equilibrium, -tr.steering_margin, -tr.basin_distance)
-    with np.errstate(invalid="ignore"):
-        raw = (tr.level == int(WARNING_LEVELS["unstable"][0])) & (deep >= depth)
-    return hold_warning(raw, run.time, WARNING_HOLD_TIME)
+def warning(suite: Suite, monitor: Monitor, knob: float) -> np.ndarray:
+    """The reported warning (N,): raw, on-delay where the knob is one, then the hysteresis."""
+    from vehstab_core.sim.evaluation import (RunLayout, WARNING_HOLD_TIME, hold_warning_runs,
+                                             on_delay_runs)
+
+    layout = RunLayout(suite.starts, suite.time_step)
+    raw = monitor.raw(suite, knob)
+    if monitor.on_delay:
+        raw = on_delay_runs(raw, layout, knob)
+    return hold_warning_runs(raw, layout, WARNING_HOLD_TIME)
 
 
-def envelope_warning(run: RunData, scale: float = 1.0, tau: float = 0.0) -> np.ndarray:
-    """Reported warning of the envelope, thresholds x ``scale`` (k = 0.85 scale, band limit =
-    scale), held for ``tau`` s before it counts, then the same hysteresis."""
-    raw = (run.env_ratio > scale) | (run.env_index >= scale)
-    return hold_warning(persist(raw, run.time, tau), run.time, WARNING_HOLD_TIME)
+def _events(suite: Suite, warn: np.ndarray, index: np.ndarray, layout) -> dict:
+    """Lead times of one event class (loss of control or plough), standing warnings apart."""
+    from vehstab_core.sim.evaluation import lead_times_runs, onset_index_runs
+
+    leads = lead_times_runs(warn, layout, index)
+    has = index >= 0
+    detected = has & np.isfinite(leads)
+    onset = onset_index_runs(warn, layout)
+    standing = detected & (onset[np.where(has, index, 0)] < suite.critical_index)
+    scored = detected & ~standing
+    lt = leads[scored]
+    return {"events": int(has.sum()), "missed_events": int((has & ~detected).sum()),
+            "standing_warnings": int(standing.sum()),
+            "median_lead_time_s": _num(float(np.median(lt)) if lt.size else math.nan),
+            "p10_lead_time_s": _num(float(np.percentile(lt, 10)) if lt.size else math.nan),
+            "missed_runs": [int(j) for j in np.flatnonzero(has & ~detected)]}
 
 
-def score(runs: list[RunData], warn_of: Callable[[RunData], np.ndarray],
-          keep_per_run: bool = True) -> dict:
-    """Lead times, misses, standing warnings and false alarms of one warning definition."""
-    leads, tu_leads = [], []
-    missed = tu_missed = standing = 0
-    fa = episodes = 0
-    fa_samples = warn_samples = 0
-    warned_no_event = 0
-    per_run = []
-    for run in runs:
-        w = warn_of(run)
-        t = run.time
-        start = MANOEUVRE_START[run.family]
-        lead = float(lead_times(w, t, run.loss_time)) if np.isfinite(run.loss_time) else math.nan
-        tu = float(lead_times(w, t, run.understeer_time)) if np.isfinite(run.understeer_time) \
-            else math.nan
-        is_standing = False
-        if np.isfinite(run.loss_time):
-            if not np.isfinite(lead):
-                missed += 1
-            elif run.loss_time - lead < start - 1e-9:
-                standing += 1
-                is_standing = True
-            else:
-                leads.append(lead)
-        if np.isfinite(run.understeer_time):
-            if np.isfinite(tu):
-                tu_leads.append(tu)
-            else:
-                tu_missed += 1
-        if run.family == "near_limit":
-            limit = run.loss_time - FALSE_ALARM_GUARD if np.isfinite(run.loss_time) else math.inf
-            eligible = t < limit
-            fa += false_alarm_count(w, eligible, t, FALSE_ALARM_REARM)
-            episodes += false_alarm_count(w, eligible)
-            fa_samples += int(np.count_nonzero(eligible))
-            warn_samples += int(np.count_nonzero(w & eligible))
-        elif not (np.isfinite(run.loss_time) or np.isfinite(run.understeer_time)) and w.any():
-            warned_no_event += 1
-        if keep_per_run:
-            per_run.append({"lead_time_s": _num(lead), "standing": is_standing,
-                            "understeer_lead_time_s": _num(tu),
-                            "first_warning_s": _num(float(t[np.argmax(w)]) if w.any()
-                                                    else math.nan)})
-    hours = fa_samples * STEP / 3600.0
-    out = {"events": len(leads) + missed + standing, "detected": len(leads) + standing,
-           "missed_events": missed, "standing_warnings": standing,
-           "median_lead_time_s": _num(float(np.median(leads)) if leads else math.nan),
-           "min_lead_time_s": _num(float(np.min(leads)) if leads else math.nan),
-           "lead_times_s": [round(x, 3) for x in leads],
-           "terminal_understeer_events": len(tu_leads) + tu_missed,
-           "terminal_understeer_missed": tu_missed,
-           "terminal_understeer_median_lead_s": _num(float(np.median(tu_leads)) if tu_leads
-                                                     else math.nan),
-           "false_alarms": fa, "false_alarm_hours": round(hours, 4),
-           "false_alarms_per_hour": _num(fa / hours if hours > 0 else math.nan),
-           "false_warning_episodes_per_hour": _num(episodes / hours if hours > 0 else math.nan),
-           "warning_time_fraction": _num(warn_samples / fa_samples if fa_samples else math.nan),
-           "runs_warned_without_event": warned_no_event}
-    if keep_per_run:
-        out["per_run"] = per_run
-    return out
+def operating_point(suite: Suite, warn: np.ndarray, eligible: np.ndarray, hours: float) -> dict:
+    """Lead times (losses, ploughs), misses and false alarms of one reported warning."""
+    from vehstab_core.sim.evaluation import (RunLayout, false_alarm_count_runs,
+                                             poisson_rate_interval)
+
+    layout = RunLayout(suite.starts, suite.time_step)
+    fa = false_alarm_count_runs(warn, eligible, layout)
+    lo, hi = poisson_rate_interval(fa, hours)
+    loss = _events(suite, warn, suite.loss_index, layout)
+    plough = _events(suite, warn, suite.plough_index, layout)
+    return {"false_alarms": fa, "false_alarms_per_hour": round(fa / hours, 4),
+            "false_alarms_per_hour_95ci": [round(lo, 4), round(hi, 4)],
+            "warning_time_fraction": round(float(np.count_nonzero(warn & eligible))
+                                           / max(int(np.count_nonzero(eligible)), 1), 5),
+            **{k: v for k, v in loss.items()},
+            "plough": {k: v for k, v in plough.items() if k != "missed_runs"}}
 
 
-def _num(x: float):
+def sweep(suite: Suite, monitor: Monitor) -> list[dict]:
+    """The monitor's operating-point curve over its frozen grid."""
+    eligible = suite.eligible()
+    hours = suite.hours()
+    return [{monitor.knob: k, **operating_point(suite, warning(suite, monitor, k), eligible,
+                                                 hours)} for k in monitor.grid]
+
+
+def at_rate(curve: list[dict], knob: str, rate: float, hours: float) -> dict:
+    """The curve at a false-alarm rate: lead interpolated between the measured points that
+    bracket it (never extrapolated); misses of the point at or below the rate (what that rate
+    achieves); the rate's 95 % interval as for rate x hours alarms in the hours driven."""
+    from vehstab_core.sim.evaluation import lead_at_rate, poisson_rate_interval
+
+    rates = [p["false_alarms_per_hour"] for p in curve]
+    leads = [np.nan if p["median_lead_time_s"] is None else p["median_lead_time_s"]
+             for p in curve]
+    lead, lo, hi = lead_at_rate(rates, leads, rate)
+    if lo < 0:
+        return {"reached": False, "false_alarms_per_hour": rate,
+                "measured_range_per_hour": [min(rates), max(rates)],
+                "median_lead_time_s": None, "missed_events": None}
+    c_lo, c_hi = poisson_rate_interval(rate * hours, hours)
+    pick = lambda p: {knob: p[knob], "false_alarms_per_hour": p["false_alarms_per_hour"],  # noqa
+                      "false_alarms_per_hour_95ci": p["false_alarms_per_hour_95ci"],
+                      "median_lead_time_s": p["median_lead_time_s"],
+                      "missed_events": p["missed_events"]}
+    return {"reached": True, "false_alarms_per_hour": rate,
+            "false_alarms_per_hour_95ci": [round(c_lo, 4), round(c_hi, 4)],
+            "median_lead_time_s": _num(lead), "missed_events": curve[lo]["missed_events"],
+            "events": curve[lo]["events"], "plough_missed": curve[lo]["plough"]["missed_events"],
+            "plough_median_lead_time_s": curve[lo]["plough"]["median_lead_time_s"],
+            "measured_below": pick(curve[lo]), "measured_above": pick(curve[hi])}
+
+
+def _num(x):
     """JSON-safe number: None for NaN/inf, else rounded to 4 decimals."""
     return None if x is None or not math.isfinite(x) else round(float(x), 4)

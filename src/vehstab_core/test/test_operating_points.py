@@ -113,3 +113,6 @@ def test_lead_at_rate_interpolates_between_measured_points_only():
     # a point below the target with a longer lead than its neighbour is the one taken
     lead, lo, hi = lead_at_rate([0.5, 0.9, 2.0], [1.2, 0.7, 1.6], 1.0)
     assert lo == 0 and hi == 2 and lead == pytest.approx(1.2 + 0.5 / 1.5 * 0.4)
+    # nothing detected below the target: the bracket stands, the lead is unknown
+    lead, lo, hi = lead_at_rate([0.0, 0.4, 2.0], [math.nan, math.nan, 1.0], 1.0)
+    assert math.isnan(lead) and (lo, hi) == (1, 2)

@@ -572,21 +572,23 @@ def lead_at_rate(rates: ArrayLike, leads: ArrayLike, target: float) -> tuple[flo
     """Median lead at a false-alarm rate on an operating-point curve, interpolated only
     between measured points: (lead [s], index below, index above).
 
-    ``rates`` [1/h] and ``leads`` [s] are the curve's measured points (any order; NaN lead:
-    no event detected). Of the points at or below ``target`` the one with the longest lead,
-    and of those above it the one with the lowest rate, are joined by a straight line in the
-    rate; the lead is read off at ``target``. A point exactly at the target is taken as it is
-    (both indices the same). (NaN, -1, -1) when no measured point lies at or below the
-    target, or none at or above it (no extrapolation).
+    ``rates`` [1/h] and ``leads`` [s] are the curve's measured points (any order; a NaN lead:
+    no event detected there). Of the points at or below ``target`` the one with the longest
+    lead (NaN counting as the shortest), and of those above it the one with the lowest rate,
+    are joined by a straight line in the rate; the lead is read off at ``target`` (NaN when
+    either end detected nothing). A point exactly at the target is taken as it is (both
+    indices the same). (NaN, -1, -1) when no measured point lies at or below the target, or
+    none at or above it (no extrapolation).
     """
     r = np.asarray(rates, dtype=float)
     ld = np.asarray(leads, dtype=float)
-    ok = np.isfinite(r) & np.isfinite(ld)
+    ok = np.isfinite(r)
     below = np.flatnonzero(ok & (r <= target))
     above = np.flatnonzero(ok & (r >= target))
     if below.size == 0 or above.size == 0:
         return math.nan, -1, -1
-    lo = int(below[np.argmax(ld[below])])
+    key = np.where(np.isfinite(ld[below]), ld[below], -np.inf)
+    lo = int(below[np.argmax(key)]) if np.isfinite(key).any() else int(below[np.argmax(r[below])])
     hi = int(above[np.argmin(r[above])])
     if r[lo] == target or r[hi] == r[lo]:
         return float(ld[lo]), lo, lo
