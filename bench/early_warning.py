@@ -110,12 +110,13 @@ def identified_preset(workers: int) -> tuple[Path, dict]:
                                        "rear_axle_distance_m": car.rear_axle_distance}}
 
 
-def code_key(*extra: object) -> str:
-    """Hash of the code the per-state quantities depend on, and of ``extra`` inputs."""
+def code_key(suite: str, *extra: object) -> str:
+    """Hash of the code a suite's per-state quantities depend on, and of ``extra`` inputs."""
     h = hashlib.sha256()
     files = sorted((ROOT / "src" / "vehstab_core" / "vehstab_core").rglob("*.py"))
-    files += [HERE / "_early_warning_lib.py", HERE / "_early_warning_plant.py",
-              HERE / "plant_log.py"]
+    files += [HERE / "_early_warning_lib.py"]
+    if suite == "commonroad_mb":
+        files += [HERE / "_early_warning_plant.py", HERE / "plant_log.py"]
     for f in files:
         h.update(f.read_bytes())
     h.update(json.dumps([str(e) for e in extra]).encode())
