@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 
 import _early_warning_lib as L  # noqa: E402
 import _early_warning_plant as W  # noqa: E402
+import _early_warning_score as S  # noqa: E402
 from _tasks import git_revision, load_average, machine_info  # noqa: E402
 from vehstab_core.errors import RegionError  # noqa: E402
 from vehstab_core.model.params import load_preset  # noqa: E402
@@ -203,11 +204,11 @@ def score_suite(suite: L.Suite) -> dict:
     """Curves, the table at 1/3/10 per hour, the goals and the per-family view of a suite."""
     hours = suite.hours()
     curves, table = {}, {}
-    for m in L.MONITORS:
+    for m in S.MONITORS:
         t0 = time.perf_counter()
-        curves[m.name] = L.sweep(suite, m)
-        table[m.name] = {f"at_{n:g}_per_hour": L.at_rate(curves[m.name], m.knob, n, hours)
-                         for n in L.RATES_PER_HOUR}
+        curves[m.name] = S.sweep(suite, m)
+        table[m.name] = {f"at_{n:g}_per_hour": S.at_rate(curves[m.name], m.knob, n, hours)
+                         for n in S.RATES_PER_HOUR}
         print(f"    {m.name}: {len(m.grid)} operating points in {time.perf_counter() - t0:.1f} s",
               flush=True)
     fam = {}
@@ -281,7 +282,7 @@ def monitor_definitions(own_params) -> dict:
 
     st = StanfordEnvelopeOptions.from_params(own_params)
     return {m.name: {"knob": m.knob, "grid": list(m.grid), "description": m.description}
-            for m in L.MONITORS} | {"stanford_envelope_own_model_rear_peak_slip_rad":
+            for m in S.MONITORS} | {"stanford_envelope_own_model_rear_peak_slip_rad":
                                     round(st.rear_peak_slip_angle, 5)}
 
 

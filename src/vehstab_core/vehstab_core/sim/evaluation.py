@@ -477,8 +477,12 @@ class RunLayout:
         return int(self.starts[-1])
 
     def run_start_of_sample(self) -> NDArray[np.int64]:
-        """The first sample of each sample's run, shape (N,)."""
-        return np.repeat(self.starts[:-1], np.diff(self.starts))
+        """The first sample of each sample's run, shape (N,) (computed once per layout)."""
+        cached = self.__dict__.get("_run_start")
+        if cached is None:
+            cached = np.repeat(self.starts[:-1], np.diff(self.starts))
+            object.__setattr__(self, "_run_start", cached)
+        return cached
 
 
 def _window_count(raw: NDArray[np.bool_], layout: RunLayout, k: int) -> NDArray[np.int64]:
@@ -520,15 +524,17 @@ def onset_index_runs(warn: ArrayLike, layout: RunLayout) -> NDArray[np.int64]:
     return np.maximum.accumulate(off) + 1 if w.size else idx
 
 
-def lead_times_runs(warn: ArrayLike, layout: RunLayout, event_index: ArrayLike) -> Array:
+def lead_times_runs(warn: ArrayLike, layout: RunLayout, event_index: ArrayLike,
+                    onset: NDArray[np.int64] | None = None) -> Array:
     """Lead time [s] per run at its event sample (R,), NaN if missed or no event (index < 0).
 
     Same definition as :func:`lead_times`: event time minus the onset of the episode in
-    progress at the event's sample.
+    progress at the event's sample. ``onset``: :func:`onset_index_runs` of ``warn`` if the
+    caller has it already (a sweep reuses it).
     """
     w = np.asarray(warn, dtype=bool)
     ev = np.asarray(event_index, dtype=np.int64)
-    onset = onset_index_runs(w, layout)
+    onset = onset_index_runs(w, layout) if onset is None else onset
     has = ev >= 0
     k = np.where(has, ev, 0)
     on = has & w[k] if w.size else has & False
@@ -536,12 +542,14 @@ def lead_times_runs(warn: ArrayLike, layout: RunLayout, event_index: ArrayLike) 
 
 
 def false_alarm_count_runs(warn: ArrayLike, eligible: ArrayLike, layout: RunLayout,
-                           rearm: float = FALSE_ALARM_REARM) -> int:
+                           rearm: float = FALSE_ALARM_REARM,
+                           onset: NDArray[np.int64] | None = None) -> int:
     """:func:`false_alarm_count` with ``rearm`` over all runs of the concatenated arrays (N,):
-    episodes starting at an eligible sample, each counted ceil(eligible length / rearm) times."""
+    episodes starting at an eligible sample, each counted ceil(eligible length / rearm) times.
+    ``onset``: :func:`onset_index_runs` of ``warn`` if the caller has it already."""
     w = np.asarray(warn, dtype=bool)
     el = np.asarray(eligible, dtype=bool)
-    onset = onset_index_runs(w, layout)
+    onset = onset_index_runs(w, layout) if onset is None else onset
     start = w & (onset == np.arange(w.size))
     ok = start & el
     if not ok.any():
