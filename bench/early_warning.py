@@ -325,7 +325,12 @@ def main(argv: list[str] | None = None) -> int:
                          "writes to out/early_warning/ unless --out is given)")
     ap.add_argument("--no-docs", action="store_true", help="do not write docs/ (figure, tables)")
     ap.add_argument("--out", type=Path, default=None, help=f"JSON output (default {RESULTS})")
+    ap.add_argument("--combine", type=Path, nargs="+", default=None, metavar="JSON",
+                    help="no run: combine the JSON of single-suite runs of one revision (run "
+                         "side by side, one process per suite) into --out and the docs")
     args = ap.parse_args(argv)
+    if args.combine:
+        return combine(args.combine, args.out or RESULTS, not args.no_docs)
     out_path = args.out or (CACHE / "early_warning_quick.json" if args.quick else RESULTS)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     load0 = load_average()
@@ -361,6 +366,31 @@ def main(argv: list[str] | None = None) -> int:
 
         img, doc = (CACHE / "img", CACHE / "early_warning.md") if args.quick else (IMG, DOC)
         D.write_outputs(result, img, doc)
+    return 0
+
+
+def combine(paths: list[Path], out_path: Path, docs: bool) -> int:
+    """One result from single-suite results of the same revision (none of them quick)."""
+    parts = [json.loads(p.read_text()) for p in paths]
+    revs = {p["revision"] for p in parts}
+    if len(revs) != 1 or any(p["quick"] for p in parts) or any(p["uncommitted_files"]
+                                                               for p in parts):
+        raise SystemExit(f"--combine needs committed, non-quick runs of one revision: {revs}")
+    result = {k: v for k, v in parts[0].items() if k not in SUITES}
+    result["generated"] = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    result["combined_from"] = [str(p) for p in paths]
+    result["runtime"] = {"runs_side_by_side": [p["runtime"] for p in parts],
+                         "wall_s": max(p["runtime"]["wall_s"] for p in parts)}
+    for p in parts:
+        for name in SUITES:
+            if name in p:
+                result[name] = p[name]
+    out_path.write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+    print(f"wrote {out_path}")
+    if docs:
+        import _early_warning_doc as D
+
+        D.write_outputs(result, IMG, DOC)
     return 0
 
 
