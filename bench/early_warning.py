@@ -370,15 +370,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def combine(paths: list[Path], out_path: Path, docs: bool) -> int:
-    """One result from single-suite results of the same revision (none of them quick)."""
+    """One result from single-suite results (committed, not quick) whose revisions agree in
+    every file that decides a result (the core, the bench's suites, monitors and scoring)."""
     parts = [json.loads(p.read_text()) for p in paths]
-    revs = {p["revision"] for p in parts}
-    if len(revs) != 1 or any(p["quick"] for p in parts) or any(p["uncommitted_files"]
-                                                               for p in parts):
-        raise SystemExit(f"--combine needs committed, non-quick runs of one revision: {revs}")
+    revs = sorted({p["revision"] for p in parts})
+    if any(p["quick"] for p in parts) or any(p["uncommitted_files"] for p in parts):
+        raise SystemExit("--combine needs committed, non-quick runs")
+    decisive = ["src/vehstab_core/vehstab_core", "bench/_early_warning_lib.py",
+                "bench/_early_warning_score.py", "bench/_early_warning_plant.py",
+                "bench/plant_log.py"]
+    for a in revs[1:]:
+        if subprocess.run(["git", "-C", str(ROOT), "diff", "--quiet", revs[0], a, "--",
+                           *decisive]).returncode != 0:
+            raise SystemExit(f"--combine: {revs[0][:10]} and {a[:10]} differ in {decisive}")
     result = {k: v for k, v in parts[0].items() if k not in SUITES}
     result["generated"] = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
-    result["combined_from"] = [str(p) for p in paths]
+    result["combined_from"] = [{"file": str(p), "revision": q["revision"]}
+                               for p, q in zip(paths, parts)]
+    result["revision"] = git_revision()
     result["runtime"] = {"runs_side_by_side": [p["runtime"] for p in parts],
                          "wall_s": max(p["runtime"]["wall_s"] for p in parts)}
     for p in parts:
