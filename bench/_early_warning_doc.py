@@ -23,6 +23,12 @@ def _ci(pair) -> str:
 def _cell(op: dict, knob: str) -> str:
     if not op["reached"]:
         lo, hi = op["measured_range_per_hour"]
+        b = op.get("best_measured_below")
+        if hi <= op["false_alarms_per_hour"] and b:
+            return (f"not reached: at most {hi:.2f}/h; its best there: "
+                    f"{_f(b['median_lead_time_s'])} s, missed {b['missed_events']}/{b['events']} "
+                    f"({knob} {b[knob]:g}: {b['false_alarms_per_hour']:.2f}/h "
+                    f"[{_ci(b['false_alarms_per_hour_95ci'])}])")
         return f"not reached (measured {lo:.2f}-{hi:.1f}/h)"
     b, a = op["measured_below"], op["measured_above"]
     return (f"**{_f(op['median_lead_time_s'])} s**, missed {op['missed_events']}/{op['events']}"
@@ -83,16 +89,20 @@ def limits_table(s: dict) -> list[str]:
     if not rows:
         return []
     out = ["### Identified region against the plant's empirical limits", "",
-           "| mu | V_x [m/s] | critical angle plant / region [rad] | limit a_y plant / "
-           "identified [m/s^2] | identified limit kind |", "| --- | --- | --- | --- | --- |"]
+           "| mu | V_x [m/s] | plant critical angle (99 % of max a_y) / region's fold [rad] | "
+           "steering at max a_y plant / identified [rad] | limit a_y plant / identified "
+           "[m/s^2] | identified limit kind |", "| --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         out.append(f"| {r['mu']:g} | {r['speed_mps']:g} | "
                    f"{_f(r['plant_critical_steering_angle_rad'], 4)} / "
                    f"{_f(r['region_critical_steering_angle_rad'], 4)} | "
+                   f"{_f(r['plant_steering_at_max_lateral_acceleration_rad'], 4)} / "
+                   f"{_f(r['identified_steering_at_limit_rad'], 4)} | "
                    f"{_f(r['plant_limit_lateral_acceleration_mps2'])} / "
                    f"{_f(r['identified_limit_lateral_acceleration_mps2'])} | "
                    f"{r['identified_limit_kind']} |")
-    return out + [""]
+    return out + ["", "(- : the identified region has no fold at that speed: its limit is the "
+                  "a_y plateau, a plough.)", ""]
 
 
 def write_outputs(result: dict, img: Path, doc: Path) -> None:

@@ -134,15 +134,21 @@ def at_rate(curve: list[dict], knob: str, rate: float, hours: float) -> dict:
     leads = [np.nan if p["median_lead_time_s"] is None else p["median_lead_time_s"]
              for p in curve]
     lead, lo, hi = lead_at_rate(rates, leads, rate)
-    if lo < 0:
-        return {"reached": False, "false_alarms_per_hour": rate,
-                "measured_range_per_hour": [min(rates), max(rates)],
-                "median_lead_time_s": None, "missed_events": None}
-    c_lo, c_hi = poisson_rate_interval(rate * hours, hours)
     pick = lambda p: {knob: p[knob], "false_alarms_per_hour": p["false_alarms_per_hour"],  # noqa
                       "false_alarms_per_hour_95ci": p["false_alarms_per_hour_95ci"],
                       "median_lead_time_s": p["median_lead_time_s"],
-                      "missed_events": p["missed_events"]}
+                      "missed_events": p["missed_events"], "events": p["events"]}
+    if lo < 0:
+        # never extrapolated; say what the curve does on the side it has
+        below = [p for p in curve if p["false_alarms_per_hour"] <= rate]
+        best = max(below, key=lambda p: (p["median_lead_time_s"] is not None,
+                                         -p["missed_events"], p["median_lead_time_s"] or 0.0),
+                   default=None)
+        return {"reached": False, "false_alarms_per_hour": rate,
+                "measured_range_per_hour": [min(rates), max(rates)],
+                "median_lead_time_s": None, "missed_events": None,
+                "best_measured_below": None if best is None else pick(best)}
+    c_lo, c_hi = poisson_rate_interval(rate * hours, hours)
     return {"reached": True, "false_alarms_per_hour": rate,
             "false_alarms_per_hour_95ci": [round(c_lo, 4), round(c_hi, 4)],
             "median_lead_time_s": _num(lead), "missed_events": curve[lo]["missed_events"],

@@ -233,11 +233,17 @@ def goals(name: str, scored: dict) -> dict:
     key = f"at_{GOAL_RATE[name]:g}_per_hour"
     ops = scored["operating_points"]
     ours = ops["vehstab_predictive"][key]
+    if not ours["reached"] and ours.get("best_measured_below"):
+        # the curve stays below the rate: its best point there is what the car would get
+        ours = {**ours, **{k: ours["best_measured_below"][k]
+                           for k in ("median_lead_time_s", "missed_events")}}
     base = [ops[b][key]["median_lead_time_s"] for b in ("envelope", "stanford_envelope")]
     base = [b for b in base if b is not None]
     best = max(base) if base else None
     lead = ours["median_lead_time_s"]
     return {"rate_per_hour": GOAL_RATE[name], "vehstab_predictive_reached": ours["reached"],
+            "note": "not reached: the curve never has that many false alarms; its best point "
+                    "below the rate is taken" if not ours["reached"] else "",
             "missed_losses": ours["missed_events"], "median_lead_time_s": lead,
             "better_baseline_median_lead_time_s": best,
             "ratio_to_better_baseline": None if lead is None or not best else round(lead / best, 3),
@@ -248,8 +254,9 @@ def goals(name: str, scored: dict) -> dict:
 
 
 def plant_limit_comparison(params, region_path: Path, preset_hash: str) -> dict:
-    """The identified region's critical steering angle and the identified preset's limit a_y
-    (vehstab limits' grip_limit) against the plant's empirical ones, per speed and friction."""
+    """The identified region's critical steering angle (None where the region has no fold: an
+    understeering car's limit is the a_y plateau) and the identified preset's limit a_y and the
+    steering at it (vehstab limits' grip_limit) against the plant's empirical ones."""
     from vehstab_core.analysis.limits import grip_limit
     from vehstab_core.sim.manoeuvres import critical_steering_angle
 
@@ -272,6 +279,8 @@ def plant_limit_comparison(params, region_path: Path, preset_hash: str) -> dict:
                      "identified_limit_lateral_acceleration_mps2": L._num(ay),
                      "limit_lateral_acceleration_error_mps2":
                          L._num(ay - r["limit_lateral_acceleration_mps2"]),
+                     "plant_steering_at_max_lateral_acceleration_rad":
+                         r["steering_at_max_lateral_acceleration_rad"],
                      "identified_limit_kind": g.kind.value,
                      "identified_steering_at_limit_rad": L._num(float(g.steering_angle))})
     return {"source": str(PLANT_LIMITS.relative_to(ROOT)), "rows": rows}
