@@ -61,12 +61,12 @@ MU_DROP_TIME = 8.0
 """Time of the drop [s] (the turn is entered over 2 s from t = 1 s)."""
 MU_DROP_TOLD = ("at_once", "unaware")
 """What the monitors are told after the drop: the new friction at once, or still the old one."""
-NEAR_LIMIT_DRIVES = 60
+NEAR_LIMIT_DRIVES = 300
 NEAR_LIMIT_DRIVE_S = 120.0
-"""Near-limit driving per friction: 60 drives x 120 s = 2 simulated hours (4 h in all). The
-issue asks for >= 20 h (300 per friction); at the machine's load during this session (15-18
-on 2 cores, each process getting about 5 % of a core) the assessment of 7.2 million states
-did not fit the session, so 4 h were scored; set before any scoring, for CPU alone."""
+"""Near-limit driving per friction: 300 drives x 120 s = 10 simulated hours (20 h in all), the
+issue's figure. (A first scoring run had 60 per friction, 4 h, cut for CPU while the machine
+was at a load of 15-18; the load fell and the full 20 h were run. Seeds 3000-3059 and
+4000-4059 of those 4 h are part of the 20 h: nothing is tuned on them.)"""
 EVAL_SEED = 3000
 """First scoring seed of the near-limit drives (seed = EVAL_SEED + 1000 * friction index + k).
 Fresh: seeds 1000-1129 and 2000-2129 were scored by the earlier evaluations and read."""
