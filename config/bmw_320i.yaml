@@ -43,6 +43,7 @@
         columns: 81                  # default 121
         basin_steering_step: 0.005   # default 0.002 [rad]
         basin_speeds: 30             # default 40
+        loss_of_control_sideslip_angle: 0.3  # |beta| beyond which control is lost [rad] (prediction)
     # ---- node settings (never part of the model hash; every key documented in docs/config.md)
     # Topics are not parameters: relative names (vehstab/state, ...), moved by namespaces
     # (--ros-args -r __ns:=/car1) and remapping (-r vehstab/state:=/x); docs/nodes.md.

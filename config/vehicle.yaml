@@ -34,6 +34,7 @@
         columns: 121                 # steering angles of the speed structure (dense near 0)
         basin_steering_step: 0.002   # spacing of the basin grid in |delta| [rad]
         basin_speeds: 40             # speeds of the basin grid (geometric)
+        loss_of_control_sideslip_angle: 0.3  # |beta| beyond which control is lost [rad] (prediction)
     # ---- node settings (never part of the model hash; every key documented in docs/config.md)
     # Topics are not parameters: relative names (vehstab/state, ...), moved by namespaces
     # (--ros-args -r __ns:=/car1) and remapping (-r vehstab/state:=/x); docs/nodes.md.
