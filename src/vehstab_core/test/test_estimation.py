@@ -202,7 +202,7 @@ def test_estimator_section_is_validated():
         estimator_settings({"estimator": {"yaw_rate_stddev": -1.0}})
     # the shipped presets' section also holds the estimator node's own keys: skipped here
     shipped = load_preset(CORE.parents[1] / "config" / "vehicle.yaml").nodes
-    assert "state_topic" in shipped["estimator"]
+    assert "frame_id" in shipped["estimator"]
     assert estimator_settings(shipped) == EstimatorSettings()
 
 
@@ -225,7 +225,7 @@ def test_cli_identify_then_estimate_on_the_fixture(tmp_path):
     loaded = load_preset(preset)
     assert loaded.model.vehicle.mass == 982.0 and loaded.nodes["preset"] == "car"
     assert "monitor" in loaded.nodes and "estimator" in loaded.nodes
-    assert loaded.nodes["estimator"]["state_topic"] == "/vehstab/state"  # the node's keys stay
+    assert loaded.nodes["estimator"]["frame_id"] == "base_link"  # the node's keys stay
     out_full, out_part = tmp_path / "full.csv", tmp_path / "part.csv"
     assert _cli("estimate", "--config", str(preset), "--input", str(FIXTURE), "--out",
                 str(out_full)).returncode == 0

@@ -22,10 +22,10 @@ __all__ = ["write_preset", "estimator_settings", "ZERO_ALLOWED"]
 ZERO_ALLOWED = ("front_combined_slip", "rear_combined_slip")
 """Filter settings for which 0 is valid (combined slip off); every other one must be > 0."""
 
-_NODE_KEYS = ("state_topic", "diagnostics_topic", "frame_id", "input_reliability", "input_depth",
-             "qos", "diagnostics_period", "inputs")
-"""Keys of the ``estimator`` section that are the estimator node's own settings (topics, QoS,
-its input layer: vehstab_ros.estimator), not the filter's; skipped by :func:`estimator_settings`."""
+_NODE_KEYS = ("frame_id", "input_reliability", "input_depth", "qos", "diagnostics_period", "inputs")
+"""Keys of the ``estimator`` section that are the estimator node's own settings (frame, QoS,
+its input layer: vehstab_ros.estimator), not the filter's; skipped by :func:`estimator_settings`.
+Topic names are not among them: the nodes' topics are relative names set by remapping."""
 
 
 def write_preset(path: str | Path, params: ModelParams, name: str, template: Preset,
