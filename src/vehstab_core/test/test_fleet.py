@@ -1,5 +1,9 @@
 """vehstab scan on Dask: the table equals the per-log replay + monitor path; bad logs are rows.
 
+Logs of another stack (rosbag2 MCAPs of a simulated car's Odometry, Imu and steering) are
+scanned through an input profile and checked against the input layer + estimator + monitor run
+directly over the same messages.
+
 One module-scoped local cluster of 2 worker processes serves the main tests; one test runs a
 separate scheduler process and worker processes, as on a cluster.
 """
@@ -72,7 +76,6 @@ def _reference(region, path: Path, tmp: Path):
     if path.name == "killed.mcap":
         path = recover_log(path, tmp / "recovered.mcap").destination
     ts = typestore()
-    opts = ScanOptions()
     out = {}
     with plan_replay(path, ReplayOptions(topics=None)) as plan:
         per_topic: dict[str, list] = {}
@@ -82,19 +85,28 @@ def _reference(region, path: Path, tmp: Path):
     for topic, msgs in per_topic.items():
         msgs.sort(key=lambda s: s.header.stamp.sec + s.header.stamp.nanosec * 1e-9)
         t = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in msgs])
-        mon = StabilityMonitor(region, opts.assess, opts.hold_time, opts.stale_timeout,
-                               opts.unstable_delay)
-        check = stale_checks(t, opts.stale_timeout)
-        levels, reasons, margins, stale = [], [], [], []
-        for i, s in enumerate(msgs):
-            stale.append(bool(check[i] and mon.check_stale(t[i - 1] + opts.stale_timeout)))
-            a = mon.update(t[i], t[i], s.steering_angle, s.longitudinal_speed, s.sideslip_angle,
-                           s.yaw_rate, s.friction_coefficient, s.sideslip_angle_stddev)
-            levels.append(a.level)
-            reasons.append(a.reason)
-            margins.append(a.steering_margin)
-        out[topic] = (levels, t, np.array(margins), reasons, stale)
+        out[topic] = _scalar_monitor(region, t, [
+            (s.steering_angle, s.longitudinal_speed, s.sideslip_angle, s.yaw_rate,
+             s.friction_coefficient, s.sideslip_angle_stddev) for s in msgs])
     return out
+
+
+def _scalar_monitor(region, t, states):
+    """(reported levels, stamps, unfiltered margins, reasons, stale) of StabilityMonitor.update
+    state by state over states (delta, V_x, beta, r, mu, sigma) at stamps t, with the node's
+    staleness check where its timer would have fired."""
+    opts = ScanOptions()
+    mon = StabilityMonitor(region, opts.assess, opts.hold_time, opts.stale_timeout,
+                           opts.unstable_delay)
+    check = stale_checks(t, opts.stale_timeout)
+    levels, reasons, margins, stale = [], [], [], []
+    for i, s in enumerate(states):
+        stale.append(bool(check[i] and mon.check_stale(t[i - 1] + opts.stale_timeout)))
+        a = mon.update(t[i], t[i], *s)
+        levels.append(a.level)
+        reasons.append(a.reason)
+        margins.append(a.steering_margin)
+    return levels, t, np.array(margins), reasons, stale
 
 
 def _episodes(levels, t, margins, reasons, stale):
@@ -261,3 +273,156 @@ def test_report_and_variant_sweep(logs, region_file, cluster, tmp_path):
     _, full, _ = critical_curves(load_region(region_file), np.array([15.0, 25.0]))
     assert np.all(np.abs(left - full) < 0.01) and np.all(left > 0)
     assert plot_critical_angles(regions, tmp_path / "c.png").stat().st_size > 1000
+
+
+# ---- logs of another stack through an input profile -----------------------------------------
+
+@pytest.fixture(scope="module")
+def stack_dir(tmp_path_factory, default_params):
+    from stack_logs import TOPICS, write_stack_log
+
+    d = tmp_path_factory.mktemp("stack")
+    runs = {"car.mcap": write_stack_log(d / "car.mcap", default_params)}
+    write_stack_log(d / "no_imu.mcap", default_params, n=60,
+                    topics={k: v for k, v in TOPICS.items() if k != "/imu"})
+    write_stack_log(d / "float32.mcap", default_params, n=60, float_type="std_msgs/msg/Float32")
+    write_drive_log(d / "ours.mcap", n=50)
+    return d, runs
+
+
+def _stack_reference(region, path: Path, inputs, params):
+    """The per-log path without the scan's code: messages decoded by rosbags in log-time order
+    through an InputLayer with an EKF in its slot; a reading (or NaNs at an INVALID trigger) to
+    StabilityMonitor.update state by state."""
+    from stack_logs import decoded
+    from vehstab_core.estimation.estimator import SideslipEstimator
+    from vehstab_core.inputs import InputLayer, InputProblem, ProblemKind
+
+    est = SideslipEstimator(params, inputs.estimator)
+
+    def slot(delta, v, r, a_y, stamp, *_):
+        e = est.step(stamp, delta, v, r, a_y)
+        return e.sideslip_angle, e.sideslip_angle_stddev
+
+    layer = InputLayer(inputs.config, slot)
+    t, states = [], []
+    for topic, now, msg in decoded(path):
+        out = layer.on_message(topic, msg, now, now)
+        if isinstance(out, InputProblem):
+            if out.kind is ProblemKind.INVALID:
+                t.append(layer.store.get(inputs.config.trigger).stamp)
+                states.append((math.nan,) * 6)
+        elif out is not None:
+            t.append(out.stamp)
+            states.append((out.steering_angle, out.longitudinal_speed, out.sideslip_angle,
+                           out.yaw_rate, out.friction, out.sideslip_angle_stddev))
+    return _scalar_monitor(region, np.array(t), states)
+
+
+def test_stack_logs_through_a_profile_match_the_per_log_path(stack_dir, region_file, cluster,
+                                                             default_params):
+    from vehstab_core.fleet import read_stack_states, stack_inputs
+    from vehstab_core.region.table import load_region
+
+    d, runs = stack_dir
+    region = load_region(region_file)
+    inputs = stack_inputs("odometry+imu", None, default_params.vehicle.rear_axle_distance)
+    result = scan([d], region_file, cluster, ScanOptions(inputs=inputs))
+    by_log: dict[str, list] = {}
+    for r in result.rows:
+        by_log.setdefault(Path(r.log).name, []).append(r)
+    # the topics do not match the profile: error rows naming the topic and type
+    (row,) = by_log["no_imu.mcap"]
+    assert row.status == "unreadable" and row.profile == "odometry+imu"
+    assert "no topic /imu (sensor_msgs/msg/Imu" in row.error
+    (row,) = by_log["float32.mcap"]
+    assert "/steering_angle is std_msgs/msg/Float32" in row.error
+    assert "reads it as std_msgs/msg/Float64" in row.error
+    (row,) = by_log["ours.mcap"]
+    assert "VehicleState on /vehstab/state: scan it without a profile" in row.error
+    # the simulated car: every episode and the summary as the per-log path gives them
+    rows = by_log["car.mcap"]
+    levels, t, margins, reasons, stale = _stack_reference(region, d / "car.mcap", inputs,
+                                                          default_params)
+    want = _episodes(levels, t, margins, reasons, stale)
+    got = [r for r in rows if not hasattr(r, "status")]
+    assert len(got) == len(want) >= 1
+    for g, w in zip(got, want):
+        assert (g.topic, g.start_s, g.end_s, g.worst_level, g.reason) == ("/imu", *w[:3], w[4])
+        assert g.min_steering_margin == pytest.approx(w[3], abs=1e-12, nan_ok=True)
+    (summ,) = [r for r in rows if hasattr(r, "status")]
+    assert (summ.status, summ.profile, summ.beta_source) == ("ok", "odometry+imu", "estimated")
+    assert summ.input_topics.startswith("/steering_angle std_msgs/msg/Float64 (steering_angle)")
+    assert "/imu sensor_msgs/msg/Imu (yaw_rate, lateral_acceleration)" in summ.input_topics
+    assert summ.states == len(levels) == 320  # 400 samples less the 80 of the gap
+    assert Level.INVALID in levels and summ.shares["INVALID"] > 0  # the NaN steering
+    assert any(stale)  # the 0.8 s gap
+    # the estimated beta is the true one (noise of a few mrad), away from the filter's restarts
+    states = read_stack_states(d / "car.mcap", inputs, region.params).series["/imu"]
+    truth = runs["car.mcap"]
+    err = states.sideslip_angle - truth.true_sideslip_angle[np.searchsorted(truth.stamp,
+                                                                            states.stamp)]
+    settled = (states.stamp > 200.5) & ((states.stamp < 202.5) | (states.stamp > 203.8))
+    assert np.nanmax(np.abs(err[settled])) < 3e-3 < np.nanmax(np.abs(truth.true_sideslip_angle))
+    # the odometry profile on the same log: beta from v_y, as measured
+    odo = scan([d / "car.mcap"], region_file, cluster, ScanOptions(inputs=stack_inputs(
+        "odometry", None, default_params.vehicle.rear_axle_distance)))
+    (summ,) = [r for r in odo.rows if hasattr(r, "status")]
+    assert (summ.topic, summ.beta_source, summ.states) == ("/odom", "lateral_velocity", 320)
+
+
+def test_an_unfinished_stack_log_is_read_up_to_its_last_complete_chunk(tmp_path, default_params):
+    from vehstab_core.fleet import read_stack_states, stack_inputs
+
+    from stack_logs import write_stack_log
+
+    inputs = stack_inputs("odometry+imu", None, default_params.vehicle.rear_axle_distance)
+    full = write_stack_log(tmp_path / "full.mcap", default_params, n=200, chunk_size=16384)
+    whole = read_stack_states(tmp_path / "full.mcap", inputs, default_params)
+    data = (tmp_path / "full.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) // 2])  # a writer killed halfway: no summary, a torn chunk
+    part = read_stack_states(cut, inputs, default_params)
+    assert part.recovered and not whole.recovered and "stopped" in part.note
+    a, b = whole.series["/imu"], part.series["/imu"]
+    assert len(full.stamp) == len(a) == 200 and 20 < len(b) < 180
+    np.testing.assert_array_equal(a.stamp[:len(b)], b.stamp)
+    np.testing.assert_array_equal(a.sideslip_angle[:len(b)], b.sideslip_angle)
+
+
+def test_scan_cli_takes_the_profile_from_the_option_or_the_preset(stack_dir, region_file,
+                                                                 cluster, tmp_path, capsys):
+    import yaml
+    from vehstab_core.cli import main
+
+    d, _ = stack_dir
+    address = cluster.client.scheduler.address
+    out = tmp_path / "events.csv"
+    base = ["scan", str(d / "car.mcap"), str(d / "no_imu.mcap"), "--region", str(region_file),
+            "--out", str(out), "--scheduler", address, "--json"]
+    assert main(base + ["--profile", "odometry+imu"]) == 0
+    assert json.loads(capsys.readouterr().out)["profile"] == "odometry+imu"
+    first = read_table(out)
+    kinds = {r["log"].rsplit("/", 1)[-1]: r["kind"] for r in first if r["kind"] != "episode"}
+    assert kinds == {"car.mcap": "summary", "no_imu.mcap": "error"}
+    # a preset whose estimator inputs name the profile (and move the IMU topic back where it is)
+    doc = yaml.safe_load((REPO / "config" / "vehicle.yaml").read_text())
+    doc["/**"]["ros__parameters"]["estimator"]["inputs"] = {
+        "profile": "odometry+imu", "yaw_rate": {"topic": "/imu"}}
+    preset = tmp_path / "car.yaml"
+    preset.write_text(yaml.safe_dump(doc))
+    assert main(base + ["--config", str(preset)]) == 0
+    assert json.loads(capsys.readouterr().out)["profile"] == "odometry+imu"
+    second = read_table(out)
+    assert [r["reason"] for r in second] == [r["reason"] for r in first]
+    # the shipped preset has no inputs section: our own VehicleState logs, as without --config
+    ours = ["scan", str(d / "ours.mcap"), "--region", str(region_file), "--out", str(out),
+            "--scheduler", address, "--json", "--config", str(REPO / "config" / "vehicle.yaml")]
+    assert main(ours) == 0
+    assert json.loads(capsys.readouterr().out)["profile"] == "vehstab"
+    assert {r["kind"] for r in read_table(out)} == {"summary"}
+    # a profile that is not one is refused by argparse, an unknown inputs key names itself
+    doc["/**"]["ros__parameters"]["estimator"]["inputs"]["yaw_rate"]["topik"] = "/x"
+    preset.write_text(yaml.safe_dump(doc))
+    assert main(base + ["--config", str(preset)]) == 2
+    assert "inputs.yaw_rate.topik" in capsys.readouterr().err

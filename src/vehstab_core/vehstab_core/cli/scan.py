@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..inputs.profiles import PROFILE_NAMES
 from ..model.params import load_preset
 from ..region.table import RegionGrid, load_region
 from .common import emit_json
@@ -36,16 +37,29 @@ def _region_path(args: argparse.Namespace) -> tuple[str, str | None]:
     return region_for_config(args.config, Path(args.out).parent), load_preset(args.config).hash
 
 
+def _options(args: argparse.Namespace, region: str):
+    """The scan's options: with ``--profile`` (or a preset whose monitor/estimator inputs name
+    another stack's profile) every log is read through that input profile."""
+    from ..fleet.scanlog import ScanOptions  # reason: fleet is an optional extra (dask)
+    from ..fleet.stacklog import stack_inputs  # reason: fleet is an optional extra (dask)
+
+    preset = load_preset(args.config) if args.config else None
+    if args.profile is None and preset is None:
+        return ScanOptions()
+    model = preset.model if preset is not None else load_region(region).params
+    return ScanOptions(inputs=stack_inputs(args.profile, preset,
+                                           model.vehicle.rear_axle_distance))
+
+
 def _cmd_scan(args: argparse.Namespace) -> int:
     from ..fleet.cluster import connect  # reason: fleet is an optional extra (dask)
     from ..fleet.scan import scan  # reason: fleet is an optional extra (dask)
-    from ..fleet.scanlog import ScanOptions  # reason: fleet is an optional extra (dask)
     from ..fleet.table import write_table  # reason: fleet is an optional extra (dask)
 
     region, expected = _region_path(args)
+    options = _options(args, region)
     with connect(args.scheduler, args.workers) as cluster:
-        result = scan(args.paths, region, cluster, ScanOptions(), _progress(args.json),
-                      expected)
+        result = scan(args.paths, region, cluster, options, _progress(args.json), expected)
     out = write_table(result.rows, args.out)
     if args.report:
         from ..viz.fleet_figures import write_report  # reason: viz is an optional extra (matplotlib)
@@ -56,13 +70,14 @@ def _cmd_scan(args: argparse.Namespace) -> int:
             "episodes": sum(1 for r in result.rows if not hasattr(r, "states")),
             "errors": sum(1 for r in summaries if r.status == "unreadable"),
             "recovered": sum(1 for r in summaries if r.status == "truncated_recovered"),
-            "seconds": result.seconds, "tasks": result.tasks}
+            "seconds": result.seconds, "tasks": result.tasks,
+            "profile": options.inputs.profile if options.inputs is not None else "vehstab"}
     if args.json:
         emit_json(info)
     else:
         print(f"wrote {out}: {info['logs']} logs, {info['states']} states, {info['episodes']} "
               f"episodes, {info['errors']} unreadable, {info['recovered']} recovered "
-              f"({info['seconds']:.1f} s)")
+              f"(profile {info['profile']}, {info['seconds']:.1f} s)")
     return 0
 
 
@@ -99,6 +114,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--region", default=None, help="region file from `vehstab precompute`")
     p.add_argument("--config", default=None,
                    help="preset: checks --region against it, or finds/computes its region")
+    p.add_argument("--profile", default=None, choices=PROFILE_NAMES,
+                   help="read rosbag2 logs of another stack through this input profile "
+                        "(docs/integration.md; default: the preset's monitor/estimator inputs "
+                        "profile if it names one, else vehstab = our VehicleState logs)")
     p.add_argument("--out", required=True, help="table to write: EVENTS.csv or EVENTS.parquet")
     p.add_argument("--scheduler", default=None,
                    help="tcp://HOST:PORT of a running Dask scheduler (default: a local cluster; "

@@ -75,6 +75,12 @@ class LogSummaryRow:
     shares: dict[str, float] = field(default_factory=dict)
     """Level name -> share of time [-]."""
     error: str = ""
+    profile: str = ""
+    """Input profile the log was read through (``vehstab``: our VehicleState)."""
+    beta_source: str = ""
+    """Where beta came from: ``measured``, ``lateral_velocity`` or ``estimated``."""
+    input_topics: str = ""
+    """The topics read (``/topic type (quantities); ...``)."""
     points: dict[str, list[float]] | None = field(default=None, repr=False, compare=False)
     """A subsample (at most :data:`POINTS` states, evenly spaced) of the operating points for the
     report: delta [rad], V_x [m/s], steering margin [rad], reported level; not in the table."""
@@ -138,8 +144,10 @@ def summarise(log: str, topic: str, series: StateSeries, run: MonitorRun, n_epis
 
 COLUMNS = ("kind", "log", "topic", "start_s", "end_s", "worst_level", "min_steering_margin",
            "min_basin_distance", "max_abs_beta", "reason", "status", "duration_s", "states",
-           "episodes") + tuple(f"share_{lv.name}" for lv in SHARE_LEVELS) + ("error",)
-"""Columns of the scan table: episode rows fill the first ten, summary and error rows the rest."""
+           "episodes") + tuple(f"share_{lv.name}" for lv in SHARE_LEVELS) + (
+    "profile", "beta_source", "input_topics", "error")
+"""Columns of the scan table: episode rows fill the first ten, summary and error rows the rest
+(an error row of a scan with a profile names it)."""
 
 
 def to_record(row: Episode | LogSummaryRow) -> dict:

@@ -23,7 +23,8 @@ from ..logs.errors import LogSchemaError, LogTruncatedError
 from ..logs.reader import McapLogReader, StreamingLogReader
 from ..region.series import StateSeries
 
-__all__ = ["STATE_TYPE", "LogStates", "LogExtent", "log_extent", "read_log_states"]
+__all__ = ["STATE_TYPE", "StateSource", "LogStates", "LogExtent", "log_extent",
+           "read_log_states"]
 
 STATE_TYPE = "vehstab_msgs/msg/VehicleState"
 _FIELDS = ("sideslip_angle", "yaw_rate", "steering_angle", "longitudinal_speed",
@@ -44,6 +45,19 @@ class LogExtent:
 
 
 @dataclass(frozen=True)
+class StateSource:
+    """Where the states of one series came from (the summary row says it)."""
+
+    profile: str
+    """Input profile: ``vehstab`` (our VehicleState) or one of another stack's."""
+    beta_source: str
+    """``measured`` (the log's own beta: VehicleState's, or a sideslip input),
+    ``lateral_velocity`` (atan2(v_y + x_cg r, V_x)) or ``estimated`` (the EKF)."""
+    input_topics: str
+    """The topics read, with their types (and quantities, for a profile)."""
+
+
+@dataclass(frozen=True)
 class LogStates:
     """The states of a log (or of one window of it) per VehicleState topic, in time order."""
 
@@ -55,6 +69,8 @@ class LogStates:
     """Where an unfinished file stops."""
     log_time_s: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     """Receive (log) time of each state [s]."""
+    sources: dict[str, StateSource] = field(default_factory=dict)
+    """Per series: where its states came from."""
 
 
 def log_extent(path: str | os.PathLike[str]) -> LogExtent:
@@ -149,4 +165,5 @@ def read_log_states(path: str | os.PathLike[str], start_ns: int | None = None,
         recovered, note, p = True, stream.result.message, stream.path
     out = {t: _series(rows[t], times[t]) for t in sorted(rows)}
     return LogStates(Path(p), {t: s for t, (s, _) in out.items()}, recovered, note,
-                     {t: lt for t, (_, lt) in out.items()})
+                     {t: lt for t, (_, lt) in out.items()},
+                     {t: StateSource("vehstab", "measured", f"{t} {STATE_TYPE}") for t in out})

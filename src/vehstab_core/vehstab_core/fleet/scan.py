@@ -1,8 +1,9 @@
 """``vehstab scan``: every MCAP log under some paths through the batch monitor, on Dask.
 
-One task per log (:func:`_log_task`); a log with more states than
+One task per log (:func:`_log_task`); a log of our own with more states than
 :attr:`~.scanlog.ScanOptions.window_states` comes back as a plan of time windows, each assessed by
-its own task, joined by a final task that runs the monitor (:mod:`.scanlog`). The region is loaded
+its own task, joined by a final task that runs the monitor (:mod:`.scanlog`); a log of another stack
+(:attr:`~.scanlog.ScanOptions.inputs`) is always one task. The region is loaded
 on each worker by the plugin of :mod:`.cluster`. What a task returns is a list of rows; a task
 that raises, or whose worker dies more often than Dask allows, becomes an error row for its log.
 """
@@ -73,6 +74,8 @@ def _log_task(path: str, plugin: str, options: ScanOptions,
     if before is not None:
         before(path)  # a test's hook (e.g. a log whose content kills the worker)
     region = worker_region(plugin)
+    if options.inputs is not None:  # another stack's log: read whole (the layer is stateful)
+        return finish_log(region, [assess_window(region, path, options)], options)
     try:
         ext = log_extent(path)
     except VehstabError as exc:

@@ -5,15 +5,15 @@ runs the monitor's hysteresis over the series (:func:`~vehstab_core.region.serie
 and returns its rows (:mod:`.episodes`). A large log is split by log time into windows
 (:func:`assess_window`, one task each) whose assessments :func:`finish_log` joins before the
 monitor runs: the assessment is the expensive part and has no state; the hysteresis is cheap and
-needs the whole series in order. Any :class:`~vehstab_core.errors.VehstabError` of the input
-becomes an error row.
+needs the whole series in order. With :attr:`ScanOptions.inputs` every log is read as a log of
+another stack through that input profile (:mod:`.stacklog`), one window per log. Any
+:class:`~vehstab_core.errors.VehstabError` of the input becomes an error row.
 """
 
 from __future__ import annotations
 
-import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +24,8 @@ from ..region.batch import BatchAssessment, assess_batch, concat_batches
 from ..region.series import StateSeries, run_monitor
 from ..region.table import Region
 from .episodes import Episode, LogStatus, LogSummaryRow, episodes, summarise
-from .logstates import LogStates, read_log_states
+from .logstates import StateSource, read_log_states
+from .stacklog import StackInputs, read_stack_states
 
 __all__ = ["ScanOptions", "WindowResult", "scan_log", "assess_window", "finish_log",
            "error_row"]
@@ -46,6 +47,9 @@ class ScanOptions:
     task each (about 40 s of one core at known friction; 83 min of states at 100 Hz, so a
     one-hour log is one task: a window's assessments travel to the joining task, ~200 bytes
     per state)."""
+    inputs: StackInputs | None = None
+    """Read every log through this input profile (logs of another stack; never split); None:
+    our own VehicleState logs."""
 
     def monitor(self, region: Region) -> StabilityMonitor:
         """A fresh monitor with these settings."""
@@ -62,24 +66,31 @@ class WindowResult:
     batches: dict[str, BatchAssessment]
     recovered: bool = False
     error: str = ""
+    sources: dict[str, StateSource] = field(default_factory=dict)
+    """Per topic: where its states came from."""
 
 
-def error_row(path: str | os.PathLike[str], error: str) -> LogSummaryRow:
-    """The row of a log that could not be scanned."""
-    return LogSummaryRow(str(path), "", LogStatus.UNREADABLE.value, error=error)
+def error_row(path: str | os.PathLike[str], error: str, profile: str = "") -> LogSummaryRow:
+    """The row of a log that could not be scanned (``profile``: the one it was read through)."""
+    return LogSummaryRow(str(path), "", LogStatus.UNREADABLE.value, error=error,
+                         profile=profile)
 
 
 def assess_window(region: Region, path: str, options: ScanOptions,
                   start_ns: int | None = None, end_ns: int | None = None) -> WindowResult:
-    """Read and assess the states of ``path`` with log times in [start_ns, end_ns)."""
+    """Read and assess the states of ``path`` with log times in [start_ns, end_ns) (the whole
+    log with :attr:`ScanOptions.inputs`)."""
     try:
-        states = read_log_states(path, start_ns, end_ns)
+        if options.inputs is None:
+            states = read_log_states(path, start_ns, end_ns)
+        else:
+            states = read_stack_states(path, options.inputs, region.params)
     except VehstabError as exc:
         return WindowResult(str(path), {}, {}, error=str(exc))
     return WindowResult(str(path), states.series, {
         t: assess_batch(region, s.steering_angle, s.longitudinal_speed, s.sideslip_angle,
                         s.yaw_rate, s.mu, s.sideslip_angle_stddev, options.assess)
-        for t, s in states.series.items()}, states.recovered)
+        for t, s in states.series.items()}, states.recovered, sources=states.sources)
 
 
 def _concat_series(parts: list[StateSeries]) -> StateSeries:
@@ -94,7 +105,8 @@ def finish_log(region: Region, windows: list[WindowResult], options: ScanOptions
     path = windows[0].path
     errors = [w.error for w in windows if w.error]
     if errors:
-        return [error_row(path, errors[0])]
+        return [error_row(path, errors[0],
+                          options.inputs.profile if options.inputs is not None else "")]
     status = LogStatus.RECOVERED if any(w.recovered for w in windows) else LogStatus.OK
     rows: list[Episode | LogSummaryRow] = []
     topics = sorted({t for w in windows for t in w.states})
@@ -105,7 +117,12 @@ def finish_log(region: Region, windows: list[WindowResult], options: ScanOptions
         run = run_monitor(options.monitor(region), series, batch)
         eps = episodes(path, topic, series, run)
         rows.extend(eps)
-        rows.append(summarise(path, topic, series, run, len(eps), options.stale_timeout, status))
+        row = summarise(path, topic, series, run, len(eps), options.stale_timeout, status)
+        source = next((w.sources[topic] for w in have if topic in w.sources), None)
+        if source is not None:
+            row = replace(row, profile=source.profile, beta_source=source.beta_source,
+                          input_topics=source.input_topics)
+        rows.append(row)
     return rows
 
 

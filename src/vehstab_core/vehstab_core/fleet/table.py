@@ -41,7 +41,8 @@ def write_table(rows: Sequence[Episode | LogSummaryRow], out: str | os.PathLike[
 
 
 def _schema(pa):
-    text = {"kind", "log", "topic", "worst_level", "reason", "status", "error"}
+    text = {"kind", "log", "topic", "worst_level", "reason", "status", "profile", "beta_source",
+            "input_topics", "error"}
     ints = {"states", "episodes"}
     return pa.schema([(c, pa.string() if c in text else pa.int64() if c in ints
                        else pa.float64()) for c in COLUMNS])
