@@ -300,8 +300,8 @@ def _stack_reference(region, path: Path, inputs, params):
 
     est = SideslipEstimator(params, inputs.estimator)
 
-    def slot(delta, v, r, a_y, stamp, *_):
-        e = est.step(stamp, delta, v, r, a_y)
+    def slot(delta, v, r, a_y, stamp, longitudinal_acceleration=math.nan):
+        e = est.step(stamp, delta, v, r, a_y, longitudinal_acceleration)
         return e.sideslip_angle, e.sideslip_angle_stddev
 
     layer = InputLayer(inputs.config, slot)
@@ -353,7 +353,7 @@ def test_stack_logs_through_a_profile_match_the_per_log_path(stack_dir, region_f
     (summ,) = [r for r in rows if hasattr(r, "status")]
     assert (summ.status, summ.profile, summ.beta_source) == ("ok", "odometry+imu", "estimated")
     assert summ.input_topics.startswith("/steering_angle std_msgs/msg/Float64 (steering_angle)")
-    assert "/imu sensor_msgs/msg/Imu (yaw_rate, lateral_acceleration)" in summ.input_topics
+    assert "/imu sensor_msgs/msg/Imu (yaw_rate, lateral_acceleration" in summ.input_topics
     assert summ.states == len(levels) == 320  # 400 samples less the 80 of the gap
     assert Level.INVALID in levels and summ.shares["INVALID"] > 0  # the NaN steering
     assert any(stale)  # the 0.8 s gap
