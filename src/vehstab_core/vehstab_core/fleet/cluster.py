@@ -126,9 +126,14 @@ def connect(scheduler: str | None = None, workers: int | None = None) -> Cluster
                               ) from None
         return Cluster(client)
     n = workers or os.cpu_count() or 1
-    # Loopback only: a scan on this machine opens no port on its network interfaces.
+    # Loopback only: a scan on this machine opens no port on its network interfaces. The
+    # scheduler serves its HTTP routes (health, metrics) even without a dashboard, by default on
+    # port 8787: a second local scan at the same time (two test runs) then gets "Port 8787 is
+    # already in use" (an error under -W error). Any free loopback port instead.
     local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                         dashboard_address=None)
+                         dashboard_address=None,
+                         scheduler_kwargs={"dashboard": False,
+                                           "dashboard_address": "127.0.0.1:0"})
     return Cluster(Client(local), local)
 
 
