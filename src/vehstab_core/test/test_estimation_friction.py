@@ -102,6 +102,21 @@ def test_combined_slip_factor_is_even_clamped_and_used_by_the_filter():
     assert abs(b_on) > 1.1 * abs(b_off) and math.isfinite(b_on)
 
 
+def test_the_estimate_reports_the_longitudinal_acceleration_it_used():
+    # measured a_x is used as given; without it, dV_x/dt low-passed (tau = dt: gain 1, so the
+    # finite difference itself); NaN where no prediction ran (reset, low speed, hold)
+    for est in (SideslipEstimator(CAR, FILTER), FrictionEstimator(CAR, FILTER)):
+        assert math.isnan(est.step(0.0, 0.02, 20.0, 0.1, 2.0, -3.0).longitudinal_acceleration)
+        assert est.step(0.01, 0.02, 20.0, 0.1, 2.0, -3.0).longitudinal_acceleration == -3.0
+        assert math.isnan(est.step(0.02, math.nan, 20.0, 0.1, 2.0,
+                                   -3.0).longitudinal_acceleration)  # hold
+    est = SideslipEstimator(CAR, replace(FILTER, longitudinal_acceleration_time_constant=0.01))
+    est.step(0.0, 0.02, 20.0, 0.1, 2.0)
+    e = est.step(0.01, 0.02, 19.97, 0.1, 2.0)  # braking at 3 m/s^2
+    assert e.longitudinal_acceleration == pytest.approx(-3.0)
+    assert math.isnan(est.step(0.02, 0.02, 1.0, 0.1, 2.0).longitudinal_acceleration)  # slow
+
+
 def test_combined_slip_settings_accept_zero_and_refuse_negative():
     assert estimator_settings({"estimator": {"rear_combined_slip": 0.0}}).rear_combined_slip == 0
     with pytest.raises(ConfigError, match="non-negative"):

@@ -123,6 +123,9 @@ class SideslipEstimate:
     friction_coefficient_stddev: float = NAN
     """1-sigma of mu [-] (NaN with the estimate)."""
     friction_status: FrictionStatus = FrictionStatus.NOT_ESTIMATED
+    longitudinal_acceleration: float = NAN
+    """a_x the combined-slip factors used at this step [m/s^2]: the measured one, else the
+    low-passed dV_x/dt; NaN when no prediction ran (reset, low speed, hold)."""
 
 
 def _finite(*values: float) -> bool:
@@ -142,6 +145,7 @@ class SideslipEstimator:
         self._t = NAN
         self._kf = self._kr = 1.0  # combined-slip factors of the current step
         self._v_prev, self._ax_filtered = NAN, 0.0
+        self._ax_used = NAN  # a_x of the factors at the last step (reported)
         self._x = [0.0, 0.0]
         self._p = [0.0, 0.0, 0.0]  # P11, P12, P22
         self.innovation_cost = 0.0
@@ -168,7 +172,7 @@ class SideslipEstimator:
             gain = min(dt / st.longitudinal_acceleration_time_constant, 1.0)
             self._ax_filtered += gain * (dv - self._ax_filtered)
             ax = self._ax_filtered
-        self._v_prev = v
+        self._v_prev, self._ax_used = v, ax
         self._kf = combined_slip_factor(st.front_combined_slip, ax)
         self._kr = combined_slip_factor(st.rear_combined_slip, ax)
 
@@ -235,7 +239,7 @@ class SideslipEstimator:
         st = self.settings
         r0 = r_meas if math.isfinite(r_meas) else 0.0
         self._x = [self._kinematic(delta, v), r0]
-        self._v_prev, self._ax_filtered = v, 0.0
+        self._v_prev, self._ax_filtered, self._ax_used = v, 0.0, NAN
         self._p = [st.initial_sideslip_stddev ** 2, 0.0, st.initial_yaw_rate_stddev ** 2]
 
     def _grow(self, dt: float) -> None:
@@ -257,7 +261,8 @@ class SideslipEstimator:
         p11, _, p22 = self._p
         return SideslipEstimate(self._x[0],
                                 math.sqrt(max(p11, 0.0)) * self.settings.sideslip_stddev_scale,
-                                self._x[1], math.sqrt(max(p22, 0.0)), NAN, status)
+                                self._x[1], math.sqrt(max(p22, 0.0)), NAN, status,
+                                longitudinal_acceleration=self._ax_used)
 
     def step(self, t: float, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
              lateral_acceleration: float, longitudinal_acceleration: float = NAN
@@ -284,6 +289,7 @@ class SideslipEstimator:
             return self._estimate(EstimatorStatus.RESET)
         if not _finite(d, v):
             self._grow(dt)
+            self._ax_used = NAN
             return self._estimate(EstimatorStatus.HOLD)
         self._longitudinal(dt, v, float(longitudinal_acceleration))
         self._predict(dt, d, v)

@@ -158,4 +158,5 @@ class FrictionEstimator(SideslipEstimator):
         return SideslipEstimate(
             self._x[0], math.sqrt(max(big[0][0], 0.0)) * self.settings.sideslip_stddev_scale,
             self._x[1], math.sqrt(max(big[1][1], 0.0)),
-            self._s * self._mu_ref if known else nan, status, mu_sd if known else nan, fstatus)
+            self._s * self._mu_ref if known else nan, status, mu_sd if known else nan, fstatus,
+            self._ax_used)
