@@ -24,6 +24,7 @@ def _estimator_args(ns: str, **inputs) -> list[str]:
     args: list[str] = []
     for quantity, topic in (("longitudinal_speed", "odom"), ("lateral_velocity", "odom"),
                             ("yaw_rate", "imu"), ("lateral_acceleration", "imu"),
+                            ("longitudinal_acceleration", "imu"),
                             ("steering_angle", "steering_angle")):
         args += p(f"estimator.inputs.{quantity}.topic", f"{ns}/{topic}")
     for key, value in inputs.items():
@@ -96,7 +97,7 @@ def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, process
     assert probe.until(lambda: imu.get_subscription_count() >= 1, 30.0), est.output
     stamps: list[tuple[int, int]] = []
 
-    def publish(r: float) -> None:
+    def publish(r: float, a_x: float = -2.0) -> None:
         t = 1.0 + 0.01 * len(stamps)
         stamp = seconds_to_stamp(t)
         stamps.append((stamp.sec, stamp.nanosec))
@@ -108,21 +109,26 @@ def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, process
         m = Imu()
         m.header.stamp = seconds_to_stamp(t)
         m.angular_velocity.z, m.linear_acceleration.y = r, 20.0 * r
+        m.linear_acceleration.x = a_x
         imu.publish(m)
 
-    def until_state(r: float, accept) -> VehicleState:
+    def until_state(r: float, accept, a_x: float = -2.0) -> VehicleState:
         seen = len(states)
 
         def check() -> bool:
-            publish(r)
+            publish(r, a_x)
             return any(accept(s) for s in states[seen:])
         assert probe.until(check, 20.0), est.output
         return next(s for s in states[seen:] if accept(s))
 
-    good = until_state(0.1, lambda s: math.isfinite(s.sideslip_angle))
-    # stamped with its IMU message's stamp
+    good = until_state(0.1, lambda s: math.isfinite(s.longitudinal_acceleration))
+    # stamped with its IMU message's stamp; the Imu's a_x passed to the filter and published
     assert (good.header.stamp.sec, good.header.stamp.nanosec) in stamps
-    assert math.isfinite(good.sideslip_angle_stddev)
+    assert math.isfinite(good.sideslip_angle) and math.isfinite(good.sideslip_angle_stddev)
+    assert good.longitudinal_acceleration == -2.0
+    # NaN on the optional a_x is not INVALID: the filter falls back on dV_x/dt (0 here)
+    fallback = until_state(0.1, lambda s: s.longitudinal_acceleration == 0.0, a_x=math.nan)
+    assert math.isfinite(fallback.sideslip_angle)
     bad = until_state(math.nan, lambda s: math.isnan(s.sideslip_angle))
     assert math.isnan(bad.yaw_rate) and math.isnan(bad.sideslip_angle_stddev)
     status = _diagnostic(probe, f"{ns}/diagnostics",

@@ -9,6 +9,7 @@ monitor:
         lateral_velocity: {topic: /odometry/filtered}
         yaw_rate: {topic: /imu/data, timeout: 0.1}
         lateral_acceleration: {topic: /imu/data}
+        longitudinal_acceleration: {topic: /imu/data}   # a_x (for the estimator; not pitch-corrected)
         # the steering angle as the hand-wheel joint of a JointState, steering ratio 15.8
         steering_angle:
           topic: /joint_states

@@ -11,7 +11,8 @@ from vehstab_core.errors import ConfigError
 from vehstab_core.inputs import (PROFILE_NAMES, BetaSource, Geometry, InputLayer, InputProblem,
                                  InputSpec, ProblemKind, Quantity, Reading, check_field_path,
                                  config_from_settings, extract, lateral_acceleration_at_cg,
-                                 lateral_velocity_at_cg, parse_field_path, profile_settings)
+                                 lateral_velocity_at_cg, longitudinal_acceleration_at_cg,
+                                 parse_field_path, profile_settings)
 
 # get_fields_and_field_types() of the real types (copied from the generated classes)
 TYPES = {
@@ -104,11 +105,16 @@ def test_accelerometer_lever_arm_and_gravity_match_a_brute_force_rigid_body():
     acc = lambda f: (f(t + h) - 2 * f(t) + f(t - h)) / (h * h)  # noqa: E731
     c, s = math.cos(psi(t)), math.sin(psi(t))
     to_body_y = lambda a: -s * a[0] + c * a[1]  # noqa: E731
+    to_body_x = lambda a: c * a[0] + s * a[1]  # noqa: E731
     a_y_cg, a_y_sensor = to_body_y(acc(cg)), to_body_y(acc(sensor))
     r, r_dot = 0.4 + 0.6 * t, 0.6
     g = Geometry(imu_offset_x=x_s, imu_offset_y=y_s, imu_roll_angle=roll)
     measured = a_y_sensor + 9.80665 * math.sin(roll)  # what the accelerometer reads
     assert lateral_acceleration_at_cg(measured, r, r_dot, g) == pytest.approx(a_y_cg, abs=1e-5)
+    a_x_cg = to_body_x(acc(cg))  # level road: no gravity on x
+    assert longitudinal_acceleration_at_cg(to_body_x(acc(sensor)), r, r_dot, g) == \
+        pytest.approx(a_x_cg, abs=1e-5)
+    assert abs(to_body_x(acc(sensor)) - a_x_cg) > 0.1  # the lever arm does matter here
 
 
 # ---- the layer -----------------------------------------------------------------------------
@@ -176,7 +182,7 @@ def test_stale_names_the_late_input_and_nan_is_invalid_naming_it():
 def test_the_estimator_slot_is_called_and_named():
     calls = []
 
-    def estimator(delta, vx, r, a_y, t):
+    def estimator(delta, vx, r, a_y, t, *, longitudinal_acceleration=math.nan):
         calls.append((delta, vx, r, a_y, t))
         return 0.03, 0.01
 
@@ -276,3 +282,63 @@ def test_an_index_beyond_a_sequence_is_invalid_naming_the_input():
     layer.on_message("/steering_angle", NS(header=NS(stamp=_stamp(0.0)), position=[0.1, 0.2]),
                      0.0, 0.0)
     assert layer.on_message("/odom", odom(0.0), 0.0, 0.0).steering_angle == 0.2
+
+
+def _imu(t, r=0.3, a_y=6.0, a_x=-1.5):
+    return NS(header=NS(stamp=_stamp(t)), angular_velocity=NS(z=r),
+              linear_acceleration=NS(x=a_x, y=a_y))
+
+
+def test_longitudinal_acceleration_is_read_from_the_imu_of_the_profiles_that_have_one():
+    for name in PROFILE_NAMES:
+        config = _layer(name).config
+        a_x, a_y = (config.spec(q) for q in (Quantity.LONGITUDINAL_ACCELERATION,
+                                             Quantity.LATERAL_ACCELERATION))
+        if a_y is None or a_y.type != "sensor_msgs/msg/Imu":
+            assert a_x is None, name
+            continue
+        assert (a_x.topic, a_x.type, a_x.field, a_x.stamp) == \
+            (a_y.topic, a_y.type, "linear_acceleration.x", "header.stamp"), name
+        assert "not corrected for pitch and grade" in config.note, name
+    assert sorted(_layer("odometry+imu").topics()) == ["/imu", "/odom", "/steering_angle"]
+
+
+def test_longitudinal_acceleration_reaches_the_estimator_at_the_cg_and_nan_is_not_invalid():
+    calls = []
+
+    def estimator(delta, vx, r, a_y, t, *, longitudinal_acceleration=math.nan):
+        calls.append(longitudinal_acceleration)
+        return 0.03, 0.01
+
+    settings = profile_settings("odometry+imu")
+    settings.update({"imu_offset_x": 0.5, "imu_offset_y": 0.2})
+    layer = InputLayer(config_from_settings("odometry+imu", settings), estimator, "ekf")
+    layer.on_message("/steering_angle", NS(data=0.05), 0.0, 2.0)
+    layer.on_message("/odom", odom(2.0, vx=15.0), 0.0, 2.0)
+    layer.on_message("/imu", _imu(2.0, r=0.3), 0.0, 2.0)
+    out = layer.on_message("/imu", _imu(2.1, r=0.4), 0.1, 2.1)  # r' = 1 rad/s^2
+    expected = -1.5 + 1.0 * 0.2 + 0.4 ** 2 * 0.5  # a_x + r' y + r^2 x
+    assert out.longitudinal_acceleration == pytest.approx(expected)
+    assert calls[-1] == pytest.approx(expected) and "not used" not in out.reason
+    for bad, why in ((math.nan, "value nan"), (math.inf, "value inf")):
+        out = layer.on_message("/imu", _imu(2.2, a_x=bad), 0.2, 2.2)
+        assert isinstance(out, Reading), bad  # optional: never INVALID
+        assert math.isnan(out.longitudinal_acceleration) and math.isnan(calls[-1])
+        assert out.reason.endswith("; input longitudinal_acceleration (/imu "
+                                   f"linear_acceleration.x) not used: {why}")
+    no_field = NS(header=NS(stamp=_stamp(2.3)), angular_velocity=NS(z=0.3),
+                  linear_acceleration=NS(y=6.0))
+    out = layer.on_message("/imu", no_field, 0.3, 2.3)
+    assert isinstance(out, Reading) and math.isnan(calls[-1])
+    assert "not used: cannot read it" in out.reason
+    out = layer.on_message("/imu", _imu(2.4, a_y=math.nan), 0.4, 2.4)  # a_y is not optional
+    assert out.kind is ProblemKind.INVALID and "lateral_acceleration" in out.reason
+    settings["longitudinal_acceleration.topic"] = ""  # turned off: NaN, no reason
+    off = InputLayer(config_from_settings("odometry+imu", settings), estimator)
+    off.on_message("/steering_angle", NS(data=0.05), 0.0, 2.0)
+    off.on_message("/odom", odom(2.0, vx=15.0), 0.0, 2.0)
+    out = off.on_message("/imu", _imu(2.0), 0.0, 2.0)
+    assert math.isnan(out.longitudinal_acceleration) and "not used" not in out.reason
+    # the field is last and optional: older positional constructors keep working
+    assert math.isnan(Reading(0.0, 0.0, 20.0, 0.0, 0.0, 0.0, math.nan, math.nan,
+                              "").longitudinal_acceleration)

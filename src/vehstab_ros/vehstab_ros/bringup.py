@@ -321,10 +321,12 @@ def _car_topics(sim: SimulatorNode) -> list[str]:
 
 def _stack_wiring(sim: SimulatorNode) -> list[Parameter]:
     """The estimator's inputs on the simulator's car topics (its output, vehstab/state, is the
-    monitor's input by name)."""
+    monitor's input by name). The simulator's Imu carries no a_x (its linear_acceleration.x is
+    0 whatever the speed does), so the a_x input is turned off: the filter uses dV_x/dt."""
     return [Parameter(f"estimator.inputs.{quantity}.topic", Parameter.Type.STRING,
                       sim.resolve_topic_name(name))
-            for name, quantities in _CAR_INPUTS.items() for quantity in quantities]
+            for name, quantities in _CAR_INPUTS.items() for quantity in quantities] + [
+        Parameter("estimator.inputs.longitudinal_acceleration.topic", Parameter.Type.STRING, "")]
 
 
 def _make_nodes(context, nodes: list[Node], entries: list[NodeEntry], stack: bool

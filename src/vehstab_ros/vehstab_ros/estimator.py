@@ -5,20 +5,25 @@
 * Inputs through the input layer (:mod:`vehstab_ros.inputs`, docs/integration.md):
   ``estimator.inputs.profile`` (default ``odometry+imu``: V_x from ``/odom``, yaw rate and
   lateral acceleration from ``/imu``, steering from ``/steering_angle``, the IMU the trigger);
-  every ``estimator.inputs.*`` parameter as for the monitor. Types and field paths are checked
+  every ``estimator.inputs.*`` parameter as for the monitor; the profile's
+  ``longitudinal_acceleration`` (the IMU's ``linear_acceleration.x``, not corrected for pitch or
+  grade) is optional. Types and field paths are checked
   at start: a wrong one stops the node with exit status 2 naming the parameter. The profile's
   ``beta_source`` must be ``estimator`` and ``vehstab`` is refused (that message has beta).
 * Per trigger message, one step of :class:`vehstab_core.estimation.estimator.SideslipEstimator`
-  (the preset's model, settings ``estimator.<EstimatorSettings field>``) with delta, V_x, r and
-  a_y as the layer delivers them (a_y at the centre of gravity; NaN when not configured: the
-  filter then runs on the yaw rate alone, status ``predict_only``).
+  (the preset's model, settings ``estimator.<EstimatorSettings field>``) with delta, V_x, r,
+  a_y and a_x as the layer delivers them (at the centre of gravity; a_y NaN when not
+  configured: the filter then runs on the yaw rate alone, status ``predict_only``; a_x NaN when
+  not configured or not finite: its combined-slip factors use the low-passed dV_x/dt), the
+  same call as ``vehstab estimate`` makes per row.
 * Publishes ``vehstab_msgs/VehicleState`` on ``vehstab/state`` (relative: ``/vehstab/state``
   in the default namespace; moved by ``-r __ns:=/car1``, remapped by ``-r vehstab/state:=/x``):
   stamp = the trigger input's stamp, ``sequence`` = the number of the trigger message (from 0),
   ``sideslip_angle`` and ``sideslip_angle_stddev`` the filter's beta and 1-sigma (the monitor
   turns the latter into a worst case), ``yaw_rate`` the filter's r, steering and V_x as read,
   ``friction_coefficient`` the friction input or NaN (unknown), ``longitudinal_acceleration``
-  NaN (not estimated).
+  the a_x the filter's combined-slip factors used (the measured one, else the low-passed
+  dV_x/dt; NaN at a reset, at low speed or on hold).
 * A trigger with a non-finite used input (INVALID in the layer) publishes a VehicleState with
   NaN values (stamped with the node's clock), so a monitor downstream reports INVALID at once;
   a missing or late input (STALE) publishes nothing (the monitor's own timeout reports it).
@@ -118,9 +123,10 @@ class _FilterSlot:
         self.last: SideslipEstimate | None = None
 
     def __call__(self, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
-                 lateral_acceleration: float, stamp: float) -> tuple[float, float]:
+                 lateral_acceleration: float, stamp: float, *,
+                 longitudinal_acceleration: float = math.nan) -> tuple[float, float]:
         self.last = self.estimator.step(stamp, steering_angle, longitudinal_speed, yaw_rate,
-                                        lateral_acceleration)
+                                        lateral_acceleration, longitudinal_acceleration)
         return self.last.sideslip_angle, self.last.sideslip_angle_stddev
 
 
@@ -205,7 +211,7 @@ class EstimatorNode(Node):
         msg.yaw_rate = est.yaw_rate
         msg.steering_angle = result.steering_angle
         msg.longitudinal_speed = result.longitudinal_speed
-        msg.longitudinal_acceleration = math.nan
+        msg.longitudinal_acceleration = est.longitudinal_acceleration
         msg.friction_coefficient = result.friction
         self._state_pub.publish(msg)
 

@@ -15,7 +15,8 @@ from .specs import (
 )
 from .store import Sample, LateInput, LatestStore
 from .transforms import (
-    scaled, lateral_velocity_at_cg, lateral_acceleration_at_cg, sideslip_from_velocity
+    scaled, lateral_velocity_at_cg, lateral_acceleration_at_cg, longitudinal_acceleration_at_cg,
+    sideslip_from_velocity
 )
 
 __all__ = [
@@ -25,5 +26,5 @@ __all__ = [
     'GLOBAL_KEYS', 'profile_settings', 'config_from_settings', 'Quantity', 'BetaSource',
     'InputSpec', 'Geometry', 'InputConfig', 'REQUIRED', 'STANDARD_GRAVITY', 'PARAMETER_PREFIX',
     'Sample', 'LateInput', 'LatestStore', 'scaled', 'lateral_velocity_at_cg',
-    'lateral_acceleration_at_cg', 'sideslip_from_velocity'
+    'lateral_acceleration_at_cg', 'longitudinal_acceleration_at_cg', 'sideslip_from_velocity'
 ]

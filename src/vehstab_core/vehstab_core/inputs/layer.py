@@ -19,7 +19,8 @@ from vehstab_core.inputs.fields import extract
 from vehstab_core.inputs.specs import BetaSource, InputConfig, InputSpec, Quantity
 from vehstab_core.inputs.store import LateInput, LatestStore, Sample
 from vehstab_core.inputs.transforms import (lateral_acceleration_at_cg, lateral_velocity_at_cg,
-                                            scaled, sideslip_from_velocity)
+                                            longitudinal_acceleration_at_cg, scaled,
+                                            sideslip_from_velocity)
 
 __all__ = ["SideslipEstimator", "Reading", "ProblemKind", "InputProblem", "InputLayer",
            "stamp_seconds"]
@@ -29,12 +30,14 @@ class SideslipEstimator(Protocol):
     """The slot of a sideslip estimator (e.g. ``vehstab_core.estimation``'s).
 
     Called at every trigger with delta [rad], V_x [m/s], r [rad/s], a_y at the centre of
-    gravity [m/s^2] (NaN if not configured) and the stamp t [s]; returns (beta [rad], its
-    standard deviation [rad]).
+    gravity [m/s^2] (NaN if not configured), the stamp t [s] and, by keyword, a_x at the centre
+    of gravity [m/s^2] (NaN if not configured or not finite: the estimator then does without);
+    returns (beta [rad], its standard deviation [rad]).
     """
 
     def __call__(self, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
-                 lateral_acceleration: float, stamp: float) -> tuple[float, float]: ...
+                 lateral_acceleration: float, stamp: float, *,
+                 longitudinal_acceleration: float = math.nan) -> tuple[float, float]: ...
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,9 @@ class Reading:
     """NaN when not configured."""
     reason: str
     """Where the numbers came from, for the status reason."""
+    longitudinal_acceleration: float = math.nan
+    """a_x at the centre of gravity [m/s^2]; NaN when not configured or not finite (optional:
+    never INVALID)."""
 
 
 class ProblemKind(enum.Enum):
@@ -78,8 +84,8 @@ def stamp_seconds(stamp: Any) -> float:
 
 _FINITE = (Quantity.STEERING_ANGLE, Quantity.LONGITUDINAL_SPEED, Quantity.YAW_RATE,
            Quantity.SIDESLIP_ANGLE, Quantity.LATERAL_VELOCITY, Quantity.LATERAL_ACCELERATION)
-"""Quantities that must be finite when used (friction NaN means unknown; stddev NaN is
-refused by the assessment itself)."""
+"""Quantities that must be finite when used (friction NaN means unknown, a_x NaN not measured:
+the estimator falls back on dV_x/dt; stddev NaN is refused by the assessment itself)."""
 
 
 class InputLayer:
@@ -181,6 +187,7 @@ class InputLayer:
         a_y = v.get(Quantity.LATERAL_ACCELERATION, math.nan)
         if math.isfinite(a_y):
             a_y = lateral_acceleration_at_cg(a_y, r, self.store.yaw_acceleration(), g)
+        a_x, reason = self._longitudinal_acceleration(v, r)
         stamp = self.store.get(self.config.trigger).stamp
         sigma = v.get(Quantity.SIDESLIP_STDDEV, self.config.sideslip_stddev)
         if self.beta_source is BetaSource.MEASURED:
@@ -189,8 +196,24 @@ class InputLayer:
             v_y = lateral_velocity_at_cg(v[Quantity.LATERAL_VELOCITY], r, g.cg_offset_x)
             beta = sideslip_from_velocity(v_y, speed)
         else:
-            beta, sigma = self._estimator(delta, speed, r, a_y, stamp)
+            beta, sigma = self._estimator(delta, speed, r, a_y, stamp,
+                                          longitudinal_acceleration=a_x)
             if not math.isfinite(beta):
                 return InputProblem(ProblemKind.INVALID, f"the estimator returned beta {beta}")
         return Reading(stamp, delta, speed, beta, sigma, r, v.get(Quantity.FRICTION, math.nan),
-                       a_y, self.provenance)
+                       a_y, reason, a_x)
+
+    def _longitudinal_acceleration(self, v: dict[Quantity, float], r: float
+                                   ) -> tuple[float, str]:
+        """a_x at the CG (NaN if not configured or not finite) and the reason to give."""
+        spec = self.config.spec(Quantity.LONGITUDINAL_ACCELERATION)
+        if spec is None:
+            return math.nan, self.provenance
+        a_x = v[Quantity.LONGITUDINAL_ACCELERATION]
+        if math.isfinite(a_x):
+            return longitudinal_acceleration_at_cg(a_x, r, self.store.yaw_acceleration(),
+                                                   self.config.geometry), self.provenance
+        # optional: a bad value means "not measured" (said), not an INVALID reading
+        why = self._errors.get(spec.quantity, f"value {a_x}")
+        return math.nan, (f"{self.provenance}; input {spec.quantity.value} ({spec.describe()}) "
+                          f"not used: {why}")

@@ -1,7 +1,10 @@
 """Built-in input profiles (the usual set-ups in one line) and the flat parameter form.
 
 A profile is data: the inputs of a common stack with their topics, types, fields and stamps,
-and what its numbers really are (:attr:`Profile.note`). A node declares one parameter per key
+and what its numbers really are (:attr:`Profile.note`). The profiles with an IMU (``odometry+imu``,
+``autoware``) read a_x from its ``linear_acceleration.x`` on the a_y topic: an accelerometer's
+a_x holds g sin(pitch) of the car's pitch and the road's grade, which the layer does not remove
+(no pitch is known), so on a slope the estimator's combined-slip factors see a wrong |a_x|. A node declares one parameter per key
 of :func:`profile_settings` (``inputs.<quantity>.topic`` ...) with the profile's value as the
 default, so any of them can be overridden in a parameter file; :func:`config_from_settings`
 builds the validated :class:`~vehstab_core.inputs.specs.InputConfig` from the values.
@@ -46,6 +49,10 @@ _VS = "vehstab_msgs/msg/VehicleState"
 _STEER_F64 = InputSpec(Q.STEERING_ANGLE, "/steering_angle", "std_msgs/msg/Float64", "data")
 _IMU_AY = InputSpec(Q.LATERAL_ACCELERATION, "/imu", "sensor_msgs/msg/Imu",
                     "linear_acceleration.y", "header.stamp")
+_IMU_AX = InputSpec(Q.LONGITUDINAL_ACCELERATION, "/imu", "sensor_msgs/msg/Imu",
+                    "linear_acceleration.x", "header.stamp")
+_AX_NOTE = ("; a_x from the IMU's linear_acceleration.x (the estimator's combined slip), not "
+            "corrected for pitch and grade (it holds g sin(pitch))")
 
 PROFILES: dict[str, Profile] = {p.name: p for p in (
     Profile("vehstab", tuple(InputSpec(q, "/vehstab/state", _VS, f, "header.stamp") for q, f in (
@@ -62,10 +69,10 @@ PROFILES: dict[str, Profile] = {p.name: p for p in (
             "road wheel angle, stamped on receipt"),
     Profile("odometry+imu", _odometry("/odom", Q.LONGITUDINAL_SPEED, Q.LATERAL_VELOCITY)
             + (InputSpec(Q.YAW_RATE, "/imu", "sensor_msgs/msg/Imu", "angular_velocity.z",
-                         "header.stamp"), _IMU_AY, _STEER_F64),
+                         "header.stamp"), _IMU_AY, _STEER_F64, _IMU_AX),
             Q.YAW_RATE, BetaSource.ESTIMATOR, False,
             "V_x and v_y from nav_msgs/Odometry, r and a_y from the IMU (trigger: the IMU); "
-            "beta from the estimator, from v_y while none is available"),
+            "beta from the estimator, from v_y while none is available" + _AX_NOTE),
     Profile("autoware", _odometry("/localization/kinematic_state", Q.LONGITUDINAL_SPEED,
                                   Q.YAW_RATE)
             + (InputSpec(Q.LATERAL_VELOCITY, "/vehicle/status/velocity_status",
@@ -75,12 +82,14 @@ PROFILES: dict[str, Profile] = {p.name: p for p in (
                          "autoware_vehicle_msgs/msg/SteeringReport", "steering_tire_angle",
                          "stamp"),
                InputSpec(Q.LATERAL_ACCELERATION, "/sensing/imu/imu_data",
-                         "sensor_msgs/msg/Imu", "linear_acceleration.y", "header.stamp")),
+                         "sensor_msgs/msg/Imu", "linear_acceleration.y", "header.stamp"),
+               InputSpec(Q.LONGITUDINAL_ACCELERATION, "/sensing/imu/imu_data",
+                         "sensor_msgs/msg/Imu", "linear_acceleration.x", "header.stamp")),
             Q.YAW_RATE, BetaSource.ESTIMATOR, True,
             "Autoware: kinematic state in base_link at the rear axle (x_cg = l_r), the vehicle "
             "interface's VelocityReport v_y and SteeringReport tyre angle (top-level stamp), the "
             "IMU's a_y; beta from the estimator, from the VelocityReport's v_y while none is "
-            "available"),
+            "available" + _AX_NOTE),
     Profile("ackermann+odometry", _odometry("/odom", Q.LONGITUDINAL_SPEED, Q.LATERAL_VELOCITY,
                                             Q.YAW_RATE)
             + (InputSpec(Q.STEERING_ANGLE, "/drive", "ackermann_msgs/msg/AckermannDriveStamped",

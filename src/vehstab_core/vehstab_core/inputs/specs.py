@@ -47,6 +47,9 @@ class Quantity(enum.Enum):
     """a_y as an accelerometer measures it (corrected by the layer) [m/s^2]."""
     FRICTION = "friction"
     """Tyre-road friction estimate [-] (NaN = unknown)."""
+    LONGITUDINAL_ACCELERATION = "longitudinal_acceleration"
+    """a_x as an accelerometer measures it (lever arm corrected by the layer; not the
+    g sin(pitch) of pitch and grade) [m/s^2], x forward; optional, NaN = not measured."""
 
 
 REQUIRED = (Quantity.STEERING_ANGLE, Quantity.LONGITUDINAL_SPEED, Quantity.YAW_RATE)
@@ -61,7 +64,7 @@ class BetaSource(enum.Enum):
     LATERAL_VELOCITY = "lateral_velocity"
     """beta = atan2(v_y + x_cg r, V_x) from a lateral velocity input."""
     ESTIMATOR = "estimator"
-    """A sideslip estimator fed by the layer (delta, V_x, r, a_y)."""
+    """A sideslip estimator fed by the layer (delta, V_x, r, a_y and a_x if configured)."""
 
 
 @dataclass(frozen=True)
