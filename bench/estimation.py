@@ -16,8 +16,8 @@ Figures: ``beta_rmse_rad``, ``beta_max_error_rad``, ``beta_within_1sigma``,
 ``beta_within_2sigma`` (held-out), ``baseline_beta_rmse_rad`` (held-out), ``estimate_us_p50`` /
 ``estimate_us_p99`` (time.perf_counter around each step over the held-out rows), the identified
 tyres (with their combined-slip coefficients) and the fit report; the chosen settings without
-the measured a_x (what the estimator node does); the friction state on the run (where it is
-observable); with ``--attempts`` the first-round filter (no combined slip) re-identified and
+the measured a_x (what the estimator node does without an a_x input); the friction state on
+the run (where it is observable); with ``--attempts`` the first-round filter (no combined slip) re-identified and
 re-tuned the same way. Targets (issue 15): rmse <= 0.005 rad and <= baseline / 3,
 within_2sigma >= 0.9, p99 <= 100 us; nothing asserts on them. Figures go to docs/img/real_run/.
 """
@@ -215,7 +215,7 @@ def main(argv=None) -> int:
                            "yaw_rate_stddev": noise.yaw_rate_stddev},
         "without_measured_longitudinal_acceleration": {
             **no_ax, "note": "the chosen settings, a_x from the causal low-passed dV_x/dt (what "
-                             "the estimator node does: its input layer has no a_x)"},
+                             "the estimator node does without an a_x input)"},
         "friction_state": _friction(log, held, idn, tuning.settings),
         "without_combined_slip": _without_combined_slip(log, tune, held, opts) if args.attempts
         else "not run (bench/estimation.py --attempts)",

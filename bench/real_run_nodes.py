@@ -8,7 +8,8 @@ nodes").
     python3 bench/real_run_nodes.py RUN.csv --config car.yaml --region car.vsr --out DIR
 
 1. The CSV's rows become ``nav_msgs/Odometry`` on ``/odom`` (twist.linear.x = V_x),
-   ``sensor_msgs/Imu`` on ``/imu`` (angular_velocity.z = r, linear_acceleration.y = a_y) and
+   ``sensor_msgs/Imu`` on ``/imu`` (angular_velocity.z = r, linear_acceleration.y = a_y,
+   linear_acceleration.x = a_x) and
    ``std_msgs/Float64`` on ``/steering_angle`` (delta), each at the row's time
    (``DIR/sensors.mcap``; the measured beta is not in it), and the identified preset's friction
    (the level the run reached) as a constant ``std_msgs/Float64`` on ``/road_friction``, the
@@ -82,6 +83,7 @@ def write_sensor_mcap(csv_path: Path, out: Path, friction: float | None,
             imu.orientation_covariance[0] = -1.0
             imu.angular_velocity.z = float(row["yaw_rate"])
             imu.linear_acceleration.y = float(row["lateral_acceleration"])
+            imu.linear_acceleration.x = float(row["longitudinal_acceleration"])
             # steering and odometry before the IMU (the trigger), as a car's drivers would
             if friction is not None:
                 w.write("/road_friction", "std_msgs/msg/Float64",

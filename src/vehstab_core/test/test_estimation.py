@@ -366,17 +366,22 @@ SENSOR_FIXTURE = Path(__file__).parent / "data" / "sideslip_run_sample.mcap"
 def test_sensor_mcap_fixture_through_the_input_layer_estimates_like_the_csv():
     """The committed MCAP sample (a car's Odometry/Imu/Float64 topics) read with the log reader
     and fed message by message to the input layer (profile odometry+imu, the estimator in its
-    slot), as the estimator node does: same inputs as the CSV sample, same estimates."""
+    slot, called as the estimator node calls it), as the estimator node does: same inputs as the
+    CSV sample, a_x from the Imu's linear_acceleration.x included, and the same estimates as the
+    CSV path with its measured a_x; without the a_x they differ (the combined-slip factors then
+    use dV_x/dt)."""
     from vehstab_core.inputs import InputLayer, Reading, config_from_settings, profile_settings
     from vehstab_core.logs.reader import open_log
 
     settings = profile_settings("odometry+imu")
     settings["lateral_velocity.topic"] = ""  # beta from the estimator only
     params = load_preset(CORE.parents[1] / "config" / "vehicle.yaml").model
-    est = SideslipEstimator(params)
+    # the combined-slip coefficients identified on the run (bench/results/estimation.json)
+    tuned = EstimatorSettings(front_combined_slip=0.0196, rear_combined_slip=0.0382)
+    est = SideslipEstimator(params, tuned)
 
-    def slot(delta, speed, r, a_y, stamp):
-        e = est.step(stamp, delta, speed, r, a_y)
+    def slot(delta, speed, r, a_y, stamp, *, longitudinal_acceleration=math.nan):
+        e = est.step(stamp, delta, speed, r, a_y, longitudinal_acceleration)
         return e.sideslip_angle, e.sideslip_angle_stddev
 
     layer = InputLayer(config_from_settings("odometry+imu", settings), slot)
@@ -391,11 +396,14 @@ def test_sensor_mcap_fixture_through_the_input_layer_estimates_like_the_csv():
     csv_log = read_csv_log(FIXTURE)
     got = {name: np.array([getattr(r, name) for r in readings])
            for name in ("stamp", "steering_angle", "longitudinal_speed", "yaw_rate",
-                        "lateral_acceleration", "sideslip_angle")}
+                        "lateral_acceleration", "longitudinal_acceleration", "sideslip_angle")}
     assert np.allclose(got["stamp"], csv_log.t, rtol=0, atol=1e-9)
-    for name in ("steering_angle", "longitudinal_speed", "yaw_rate", "lateral_acceleration"):
+    for name in ("steering_angle", "longitudinal_speed", "yaw_rate", "lateral_acceleration",
+                 "longitudinal_acceleration"):
         assert np.array_equal(got[name], getattr(csv_log, name)), name
-    ref = run_estimator(params, EstimatorSettings(), csv_log.t, csv_log.steering_angle,
-                        csv_log.longitudinal_speed, csv_log.yaw_rate,
-                        csv_log.lateral_acceleration)
+    inputs = (csv_log.t, csv_log.steering_angle, csv_log.longitudinal_speed, csv_log.yaw_rate,
+              csv_log.lateral_acceleration)
+    ref = run_estimator(params, tuned, *inputs, csv_log.longitudinal_acceleration)
     assert np.allclose(got["sideslip_angle"], ref.sideslip_angle, rtol=0, atol=1e-12)
+    without = run_estimator(params, tuned, *inputs)  # what the node did before it had a_x
+    assert np.max(np.abs(got["sideslip_angle"] - without.sideslip_angle)) > 1e-4
