@@ -60,7 +60,7 @@ from vehstab_ros.executors import EXECUTOR_KINDS, make_executor
 from vehstab_ros.messages import stamp_to_seconds
 from vehstab_ros.monitor import MonitorNode
 from vehstab_ros.qos import control_loop_qos
-from vehstab_ros.runner import freeze_startup_objects, sigint_stops
+from vehstab_ros.runner import freeze_startup_objects, sigint_received, sigint_stops
 from vehstab_ros.settings import ParamSpec, SettingsError, declare, declare_preset
 from vehstab_ros.simulator import SimulatorNode
 
@@ -392,8 +392,10 @@ def _spin_scenario(context, executor, g: _Graph, started: float) -> bool:
     try:
         freeze_startup_objects()  # inside: a SIGINT during the collection ends it cleanly
         while context.ok() and not observer.scenario_over() and not sim.finished \
-                and time.monotonic() - started < wall_timeout:
+                and time.monotonic() - started < wall_timeout and not sigint_received():
             executor.spin_once(timeout_sec=0.1)
+        if sigint_received():
+            return True  # the interrupt was swallowed (runner.sigint_received): stop here too
         sim.stop()  # no more states; let the statuses of the last ones arrive (bounded)
         drain_until = time.monotonic() + 2.0
         while context.ok() and observer.record.unassessed_states \

@@ -14,7 +14,7 @@ from vehstab_core.errors import VehstabError
 from vehstab_ros.executors import make_executor
 from vehstab_ros.settings import SettingsError
 
-__all__ = ["run_node", "sigint_stops", "freeze_startup_objects"]
+__all__ = ["run_node", "sigint_stops", "sigint_received", "freeze_startup_objects"]
 
 
 def sigint_stops() -> None:
@@ -35,6 +35,14 @@ def _on_sigint(signum, frame) -> None:
     """``signal.default_int_handler`` that also remembers the SIGINT (see :func:`run_node`)."""
     _SIGINT_SEEN.set()
     raise KeyboardInterrupt
+
+
+def sigint_received() -> bool:
+    """Whether a SIGINT arrived. Spin loops check it as well as catching KeyboardInterrupt: the
+    interrupt is raised wherever the main thread happens to be, and where that is a finaliser
+    (``__del__``; seen in llvmlite's, under numba's compiled kernels) Python only prints
+    "Exception ignored" and carries on, so the process would never stop."""
+    return _SIGINT_SEEN.is_set()
 
 
 def freeze_startup_objects() -> None:
@@ -75,9 +83,9 @@ def run_node(factory, argv: Sequence[str] | None, name: str, done=lambda node: F
             freeze_startup_objects()  # inside: a SIGINT during the collection is a clean exit too
             executor = make_executor(context)
             executor.add_node(node)
-            while context.ok() and not done(node):
+            while context.ok() and not done(node) and not sigint_received():
                 executor.spin_once(timeout_sec=0.1)
-            if context.ok() and hasattr(node, "flush"):
+            if context.ok() and not sigint_received() and hasattr(node, "flush"):
                 node.flush()  # finished by itself: deliver what is in flight before exiting
         except (KeyboardInterrupt, ExternalShutdownException):
             pass

@@ -52,7 +52,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.stats import chi2
 
-from ..region.assess import AssessOptions, Level, assess, steering_reference
+from ..region.assess import (AssessOptions, GripState, Level, assess, decision_flags, grip_state,
+                             steering_reference)
 from ..errors import InputError
 from ..model.single_track import slip_angles, utilisations
 from ..model.loss import LOSS_OF_CONTROL_SIDESLIP_ANGLE
@@ -387,6 +388,11 @@ class AssessmentTrace:
     relative to); None: unknown (relative steering thresholds then never fire)."""
     basin_depth: Array | None = None
     """The equilibrium's own distance to its basin edge [rad, scaled state]; None: unknown."""
+    steering_abs: Array | None = None
+    """|delta| [rad] (the plough rule's "past the a_y peak"); None: grip not traced."""
+    grip: GripState | None = None
+    """The grip margin of each sample (arrays; region/assess.grip_state at the friction the
+    level was found at); None: not traced (the grip criterion then never fires)."""
 
 
 def assess_trace(region, steering_angle: ArrayLike, longitudinal_speed: ArrayLike,
@@ -401,6 +407,8 @@ def assess_trace(region, steering_angle: ArrayLike, longitudinal_speed: ArrayLik
     sm, vm, bd, ref, dep = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     ib, sub, eq = np.empty(n, bool), np.empty(n, bool), np.empty(n, bool)
     dl, vl, bl, rl, ml = d.tolist(), v.tolist(), b.tolist(), r.tolist(), m.tolist()
+    grips = []
+    mu_ref = region.params.road.mu_ref
     for i in range(n):
         a = assess(region, dl[i], vl[i], bl[i], rl[i], ml[i], 0.0, options)
         level[i] = a.level
@@ -410,29 +418,47 @@ def assess_trace(region, steering_angle: ArrayLike, longitudinal_speed: ArrayLik
         dep[i] = a.basin_depth
         ib[i], sub[i] = a.in_basin, a.in_subcritical_region
         eq[i] = not math.isnan(a.equilibrium_sideslip_angle)
-    return AssessmentTrace(level, sm, vm, bd, ib, sub, eq, bool(region.has_basins), ref, dep)
+        grips.append(_traced_grip(region, vl[i], rl[i], a.mu_used, mu_ref))
+    grip = GripState(*(np.array(x, dtype=float) for x in zip(*grips))) if n else None
+    return AssessmentTrace(level, sm, vm, bd, ib, sub, eq, bool(region.has_basins), ref, dep,
+                           np.abs(d), grip)
+
+
+def _traced_grip(region, v: float, r: float, mu: float, mu_ref: float) -> tuple:
+    """``grip_state``'s fields of one sample at the friction its level was found at (kind NONE
+    where that friction or the speed is not usable: an INVALID or out-of-table sample)."""
+    if not (math.isfinite(mu) and mu > 0 and math.isfinite(v) and v > 0 and math.isfinite(r)):
+        return (math.nan, math.nan, math.nan, 0, 0)
+    g = grip_state(region, v / math.sqrt(mu / mu_ref), v, r, mu / mu_ref)
+    return (g.limit, g.margin, g.peak_steering_angle, int(g.kind), int(g.axle))
 
 
 def trace_levels(trace: AssessmentTrace, options: AssessOptions) -> NDArray[np.int8]:
     """The levels :func:`assess` would give with other thresholds, from one trace.
 
-    Rebuilds assess's decision (docs/design.md section 6) from the stored margins: UNSTABLE without
-    a stable equilibrium or outside the basin, else SUBCRITICAL in the band, else LOW_MARGIN
-    when a margin is below its threshold, else STABLE. INVALID and NOT_APPLICABLE are kept.
+    Applies assess's decision rule (region/assess.decision_flags) to the stored margins: UNSTABLE
+    without a stable equilibrium or outside the basin, else SUBCRITICAL in the band, else
+    LOW_MARGIN when a margin (steering, speed, basin, grip) is below its threshold, else STABLE.
+    INVALID and NOT_APPLICABLE are kept.
     """
     lv = trace.level.copy()
     keep = (lv == Level.INVALID) | (lv == Level.NOT_APPLICABLE)
-    basins = trace.has_basins
-    unstable = ~trace.has_equilibrium | (basins & ~trace.in_basin)
+    n = lv.size
+    unknown = np.full(n, np.nan)
+    grip = trace.grip if trace.grip is not None else GripState(unknown, unknown, unknown,
+                                                               np.zeros(n), np.zeros(n))
     with np.errstate(invalid="ignore"):
-        low = trace.speed_margin < options.speed_margin_threshold
-        if trace.steering_reference is not None:
-            low |= trace.steering_margin < options.steering_margin_fraction * \
-                trace.steering_reference
-        if basins and trace.basin_depth is not None:
-            low |= trace.basin_distance < options.basin_depth_fraction * trace.basin_depth
+        f = decision_flags(  # the one level rule of assess (docs/design.md section 6)
+            options, trace.has_basins, trace.in_basin, trace.in_subcritical_region,
+            trace.steering_margin,
+            unknown if trace.steering_reference is None else trace.steering_reference,
+            trace.speed_margin, trace.basin_distance,
+            unknown if trace.basin_depth is None else trace.basin_depth,
+            unknown if trace.steering_abs is None else trace.steering_abs, grip)
+    unstable = ~trace.has_equilibrium | f.outside
+    low = f.low_steering | f.low_speed | f.low_basin | f.low_grip
     new = np.where(unstable, Level.UNSTABLE,
-                   np.where(trace.in_subcritical_region, Level.SUBCRITICAL,
+                   np.where(f.subcritical, Level.SUBCRITICAL,
                             np.where(low, Level.LOW_MARGIN, Level.STABLE))).astype(np.int8)
     return np.where(keep, lv, new).astype(np.int8)
 
