@@ -49,8 +49,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from vehstab_core.errors import ConfigError
 from vehstab_core.estimation.presetfile import ZERO_ALLOWED
-from vehstab_core.estimation.estimator import (EstimatorSettings, EstimatorStatus,
-                                               SideslipEstimate, SideslipEstimator)
+from vehstab_core.estimation.estimator import (EstimatorSettings, EstimatorSlot,
+                                               EstimatorStatus, SideslipEstimator)
 from vehstab_core.inputs import BetaSource, InputLayer, InputProblem, ProblemKind, Reading
 from vehstab_msgs.msg import VehicleState
 
@@ -115,21 +115,6 @@ _WARN = (EstimatorStatus.PREDICT_ONLY, EstimatorStatus.HOLD, EstimatorStatus.LOW
          EstimatorStatus.RESET, EstimatorStatus.CLAMPED)
 
 
-class _FilterSlot:
-    """The input layer's estimator slot over one filter; keeps its last estimate."""
-
-    def __init__(self, estimator: SideslipEstimator) -> None:
-        self.estimator = estimator
-        self.last: SideslipEstimate | None = None
-
-    def __call__(self, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
-                 lateral_acceleration: float, stamp: float, *,
-                 longitudinal_acceleration: float = math.nan) -> tuple[float, float]:
-        self.last = self.estimator.step(stamp, steering_angle, longitudinal_speed, yaw_rate,
-                                        lateral_acceleration, longitudinal_acceleration)
-        return self.last.sideslip_angle, self.last.sideslip_angle_stddev
-
-
 def _filter_settings(p: dict) -> EstimatorSettings:
     try:
         return EstimatorSettings(**{k: p[_P + k] for k in _FILTER_TEXT})
@@ -160,7 +145,7 @@ class EstimatorNode(Node):
             raise SettingsError(f"parameter {_P}inputs.beta_source: must be estimator here, "
                                 f"got {self.inputs.beta_source.value}")
         classes = check_types(self.inputs, _P)
-        self.slot = _FilterSlot(SideslipEstimator(self.model, _filter_settings(p)))
+        self.slot = EstimatorSlot(SideslipEstimator(self.model, _filter_settings(p)))
         try:
             self.layer = InputLayer(self.inputs, self.slot, "the estimator node (EKF)")
         except ConfigError as exc:

@@ -5,7 +5,7 @@ from .baseline import (
 )
 from .combined import MIN_FACTOR, MAX_COEFFICIENT, combined_slip_factor
 from .estimator import (
-    EstimatorStatus, FrictionStatus, EstimatorSettings, SideslipEstimate, SideslipEstimator, EstimateTrace,
+    EstimatorStatus, FrictionStatus, EstimatorSettings, SideslipEstimate, SideslipEstimator, EstimatorSlot, EstimateTrace,
     run_estimator
 )
 from .identify import (
@@ -30,7 +30,7 @@ __all__ = [
     'BaselineConstants', 'BaselineNoise', 'SOURCE_CONSTANTS', 'baseline_noise', 'run_baseline',
     'MIN_FACTOR', 'MAX_COEFFICIENT', 'combined_slip_factor', 'FrictionStatus',
     'FrictionSettings', 'FrictionEstimator', 'ZERO_ALLOWED', 'combined_coefficient',
-    'EstimatorStatus', 'EstimatorSettings', 'SideslipEstimate', 'SideslipEstimator',
+    'EstimatorStatus', 'EstimatorSettings', 'SideslipEstimate', 'SideslipEstimator', 'EstimatorSlot',
     'EstimateTrace', 'run_estimator', 'IdentifyOptions', 'AxleSamples', 'AxleFit',
     'Identification', 'axle_samples', 'fit_axle', 'identify', 'with_yaw_inertia', 'JointResult',
     'identify_joint', 'GapPolicy', 'DrivingLog', 'REQUIRED_COLUMNS', 'SIDESLIP_COLUMNS',

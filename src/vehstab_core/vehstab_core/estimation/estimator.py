@@ -39,7 +39,7 @@ from ..model.single_track import tyre_jet_scalar
 from .combined import combined_slip_factor
 
 __all__ = ["EstimatorStatus", "FrictionStatus", "EstimatorSettings", "SideslipEstimate", "SideslipEstimator",
-           "EstimateTrace", "run_estimator"]
+           "EstimatorSlot", "EstimateTrace", "run_estimator"]
 
 NAN = math.nan
 
@@ -301,6 +301,24 @@ class SideslipEstimator:
             self._x[0] = math.copysign(st.max_sideslip_angle, self._x[0])
             return self._estimate(EstimatorStatus.CLAMPED)
         return self._estimate(EstimatorStatus.OK if both else EstimatorStatus.PREDICT_ONLY)
+
+
+
+class EstimatorSlot:
+    """The input layer's estimator slot (inputs/layer.SideslipEstimator) over one filter; keeps
+    its last estimate. Used by the estimator node and by ``vehstab scan`` of other stacks' logs."""
+
+    def __init__(self, estimator: SideslipEstimator) -> None:
+        self.estimator = estimator
+        self.last: SideslipEstimate | None = None
+
+    def __call__(self, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
+                 lateral_acceleration: float, stamp: float, *,
+                 longitudinal_acceleration: float = math.nan) -> tuple[float, float]:
+        """One filter step; (beta [rad], its 1-sigma [rad])."""
+        self.last = self.estimator.step(stamp, steering_angle, longitudinal_speed, yaw_rate,
+                                        lateral_acceleration, longitudinal_acceleration)
+        return self.last.sideslip_angle, self.last.sideslip_angle_stddev
 
 
 @dataclass(frozen=True)

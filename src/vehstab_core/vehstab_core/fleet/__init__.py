@@ -15,7 +15,7 @@ from .logstates import (
 from .scan import ScanResult, find_logs, scan, Progress
 from .scanlog import ScanOptions, WindowResult, scan_log, assess_window, finish_log, error_row
 from .stacklog import (
-    VEHSTAB_PROFILE, BETA_ORIGIN, StackInputs, EstimatorSlot, stack_inputs, check_topics,
+    VEHSTAB_PROFILE, BETA_ORIGIN, StackInputs, stack_inputs, check_topics,
     read_stack_states
 )
 from .sweep import QUICK_GRID, Variant, precompute_variants, region_for_config, critical_curves
@@ -27,7 +27,7 @@ __all__ = [
     'summarise', 'COLUMNS', 'to_record', 'STATE_TYPE', 'StateSource', 'LogStates', 'LogExtent',
     'log_extent', 'read_log_states', 'ScanResult', 'find_logs', 'scan', 'Progress', 'ScanOptions',
     'WindowResult', 'scan_log', 'assess_window', 'finish_log', 'error_row', 'VEHSTAB_PROFILE',
-    'BETA_ORIGIN', 'StackInputs', 'EstimatorSlot', 'stack_inputs', 'check_topics',
+    'BETA_ORIGIN', 'StackInputs', 'stack_inputs', 'check_topics',
     'read_stack_states', 'QUICK_GRID', 'Variant', 'precompute_variants', 'region_for_config',
     'critical_curves', 'write_table', 'read_table'
 ]

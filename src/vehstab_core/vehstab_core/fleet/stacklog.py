@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..estimation.estimator import EstimatorSettings, SideslipEstimate, SideslipEstimator
+from ..estimation.estimator import EstimatorSettings, EstimatorSlot, SideslipEstimator
 from ..estimation.presetfile import estimator_settings
 from ..inputs import (GLOBAL_KEYS, INPUT_KEYS, BetaSource, InputConfig, InputLayer,
                       InputProblem, ProblemKind, config_from_settings, profile_settings)
@@ -45,7 +45,7 @@ from ..logs.reader import DecodedMessage, McapLogReader, StreamingLogReader
 from ..model.params import ModelParams, Preset
 from .logstates import STATE_TYPE, LogStates, StateSource, _series
 
-__all__ = ["VEHSTAB_PROFILE", "BETA_ORIGIN", "StackInputs", "EstimatorSlot", "stack_inputs",
+__all__ = ["VEHSTAB_PROFILE", "BETA_ORIGIN", "StackInputs", "stack_inputs",
            "check_topics", "read_stack_states"]
 
 VEHSTAB_PROFILE = "vehstab"
@@ -75,22 +75,6 @@ class StackInputs:
         """``/topic type (quantities)`` of every topic read, for the summary row."""
         return "; ".join(f"{t} {ty} ({', '.join(s.quantity.value for s in specs)})"
                          for t, (ty, specs) in self.config.topics().items())
-
-
-class EstimatorSlot:
-    """The input layer's estimator slot over one filter (as the estimator node's)."""
-
-    def __init__(self, estimator: SideslipEstimator) -> None:
-        self.estimator = estimator
-        self.last: SideslipEstimate | None = None
-
-    def __call__(self, steering_angle: float, longitudinal_speed: float, yaw_rate: float,
-                 lateral_acceleration: float, stamp: float,
-                 longitudinal_acceleration: float = math.nan) -> tuple[float, float]:
-        """One filter step; (beta [rad], its 1-sigma [rad])."""
-        self.last = self.estimator.step(stamp, steering_angle, longitudinal_speed, yaw_rate,
-                                        lateral_acceleration, longitudinal_acceleration)
-        return self.last.sideslip_angle, self.last.sideslip_angle_stddev
 
 
 def _flatten(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
