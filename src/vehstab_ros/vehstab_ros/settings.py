@@ -36,7 +36,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.node import Node
 from vehstab_core.errors import ConfigError
-from vehstab_core.model.params import ModelParams, RegionRange, parse_model_section
+from vehstab_core.model.params import ModelParams, RegionRange, flatten_section, parse_model_section
 
 from vehstab_ros import paths
 
@@ -81,16 +81,8 @@ class ParamSpec:
         return d
 
 
-def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (the way ROS names parameters of a nested file)."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
+flatten = flatten_section
+"""``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (vehstab_core.model.params.flatten_section)."""
 
 
 def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:

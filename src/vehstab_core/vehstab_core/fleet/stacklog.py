@@ -42,7 +42,7 @@ from ..inputs import (GLOBAL_KEYS, INPUT_KEYS, BetaSource, InputConfig, InputLay
                       InputProblem, ProblemKind, config_from_settings, profile_settings)
 from ..logs.errors import LogSchemaError, LogTruncatedError
 from ..logs.reader import DecodedMessage, McapLogReader, StreamingLogReader
-from ..model.params import ModelParams, Preset
+from ..model.params import ModelParams, Preset, flatten_section
 from .logstates import STATE_TYPE, LogStates, StateSource, _series
 
 __all__ = ["VEHSTAB_PROFILE", "BETA_ORIGIN", "StackInputs", "stack_inputs",
@@ -77,17 +77,6 @@ class StackInputs:
                          for t, (ty, specs) in self.config.topics().items())
 
 
-def _flatten(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in section.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
 def _preset_section(preset: Preset | None) -> tuple[str, dict[str, Any]]:
     """(profile, flat ``inputs.``-relative overrides) of the preset's ``monitor`` inputs if
     they name a profile of another stack, else of its ``estimator`` inputs (profile default
@@ -99,7 +88,7 @@ def _preset_section(preset: Preset | None) -> tuple[str, dict[str, Any]]:
         section = preset.nodes.get(node) or {}
         if not isinstance(section, Mapping):
             continue
-        flat = {k[len("inputs."):]: v for k, v in _flatten(section).items()
+        flat = {k[len("inputs."):]: v for k, v in flatten_section(section).items()
                 if k.startswith("inputs.")}
         if not flat:  # no inputs section: the node's default profile is not a choice made
             continue

@@ -45,6 +45,7 @@ __all__ = [
     "parse_model_section",
     "model_hash",
     "preset_dir",
+    "flatten_section",
 ]
 
 G = 9.80665  # standard gravity [m/s^2]
@@ -289,6 +290,19 @@ def _ros_parameters(doc: Any, path: str) -> Mapping[str, Any]:
             raise ConfigError(f"{path}: {node}.ros__parameters must be a mapping")
         merged.update(params)
     return merged
+
+
+def flatten_section(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}``: a nested preset section under the dotted names ROS
+    gives the parameters of a nested parameter file."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten_section(value, name + "."))
+        else:
+            out[name] = value
+    return out
 
 
 def load_preset(path: str | Path) -> Preset:
