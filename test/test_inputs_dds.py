@@ -15,6 +15,7 @@ import secrets
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -355,17 +356,28 @@ def test_the_stability_listener_example_reads_the_status(probe):
         [sys.executable, str(DOCS / "stability_listener.py"), "--ros-args", "-r",
          f"/vehstab/stability:={ns}/vehstab/stability"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(listener.stdout), daemon=True)
+    reader.start()
+    wanted = ("UNSTABLE: test reason", "STABLE, steering margin 0.125 rad")
     try:
         pub = probe.node.create_publisher(StabilityStatus, f"{ns}/vehstab/stability",
                                           control_loop_qos("reliable", 10))
         assert probe.until(lambda: pub.get_subscription_count() >= 1, 30.0)
         pub.publish(StabilityStatus(level=StabilityStatus.UNSTABLE, reason="test reason"))
         pub.publish(StabilityStatus(level=StabilityStatus.STABLE, steering_margin=0.125))
-        assert probe.until(lambda: pub.wait_for_all_acked(), 10.0)
+        # acknowledged by DDS is not yet logged by the callback: wait for the log lines
+        # themselves before the SIGINT, which would otherwise land inside the callback
+        probe.until(lambda: all(any(w in line for line in lines) for w in wanted), 20.0)
     finally:
         listener.send_signal(subprocess.signal.SIGINT)
-        out, _ = listener.communicate(timeout=15)
-    assert "UNSTABLE: test reason" in out and "STABLE, steering margin 0.125 rad" in out, out
+        listener.wait(timeout=15)
+        reader.join(timeout=5)
+        listener.stdout.close()
+    out = "".join(lines)
+    assert all(w in out for w in wanted), out
+    assert listener.returncode == 0, out
+    assert "Traceback" not in out, out
 
 
 # ---- the simulator's car topics into the monitor -------------------------------------------------

@@ -3,6 +3,7 @@
     python3 stability_listener.py [--ros-args -r /vehstab/stability:=/car1/vehstab/stability]
 """
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from vehstab_msgs.msg import StabilityStatus
@@ -26,7 +27,10 @@ class StabilityListener(Node):
 
 def main():
     rclpy.init()
-    rclpy.spin(StabilityListener())
+    try:
+        rclpy.spin(StabilityListener())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # Ctrl-C or a shutdown from outside: a normal end
 
 
 if __name__ == "__main__":
