@@ -57,29 +57,42 @@ def suite_tables(name: str, s: dict, knobs: dict) -> list[str]:
             f"{_f(g['better_baseline_median_lead_time_s'])} s (ratio "
             f"{_f(g['ratio_to_better_baseline'])}); zero missed: {g['zero_missed']}, "
             f">= 1.5 s: {g['lead_at_least_1_5_s']}, >= 1.5 x baseline: "
-            f"{g['lead_at_least_1_5x_baseline']}.", ""]
+            f"{g['lead_at_least_1_5x_baseline']}"
+            + ("." if g.get("vehstab_predictive_reached", True) else
+               f" (vehstab_predictive at {g['rate_per_hour']:g} / h: {g['note']})."),
+            ""]
     out += ["| family | runs | losses of control | ploughs |", "| --- | --- | --- | --- |"]
     out += [f"| {f} | {v['runs']} | {v['losses_of_control']} | {v['ploughs']} |"
             for f, v in s["families"].items()]
-    out += plough_table(s) + [""]
+    out += plough_table(s, knobs) + [""]
     return out
 
 
-def plough_table(s: dict) -> list[str]:
-    out = ["", "Plough class at the same operating points (the monitors' warnings as they are; "
-           "no plough rule of vehstab is in these monitors):", "",
+def _plough_cell(s: dict, m: str, op: dict, knob: str) -> str:
+    if op["reached"]:
+        return f"{op['plough_missed']}/{s['ploughs']}, {_f(op['plough_median_lead_time_s'])} s"
+    b = op.get("best_measured_below")
+    point = None if b is None else next(
+        (p for p in s.get("curves", {}).get(m, []) if p[knob] == b[knob]), None)
+    if point is None:
+        return "-"
+    # the rate is not reached: the point the loss table quotes as the best below it
+    pl = point["plough"]
+    return (f"not reached; at {knob} {b[knob]:g}: {pl['missed_events']}/{pl['events']}, "
+            f"{_f(pl['median_lead_time_s'])} s")
+
+
+def plough_table(s: dict, knobs: dict) -> list[str]:
+    out = ["", "Plough class at the same operating points (each monitor's scored warning as it "
+           "is: vehstab's UNSTABLE level; vehstab's grip/plough criterion raises LOW_MARGIN, "
+           "which no monitor here scores):", "",
            "| monitor | at 1 / h: ploughs missed, median lead | at 3 / h | at 10 / h |",
            "| --- | --- | --- | --- |"]
     for m in MONITOR_ORDER:
         ops = s["operating_points"].get(m)
         if ops is None:
             continue
-        cells = []
-        for n in (1, 3, 10):
-            op = ops[f"at_{n}_per_hour"]
-            cells.append("-" if not op["reached"] else
-                         f"{op['plough_missed']}/{s['ploughs']}, "
-                         f"{_f(op['plough_median_lead_time_s'])} s")
+        cells = [_plough_cell(s, m, ops[f"at_{n}_per_hour"], knobs[m]) for n in (1, 3, 10)]
         out.append(f"| {m} | " + " | ".join(cells) + " |")
     return out
 
