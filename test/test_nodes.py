@@ -477,8 +477,10 @@ def test_monitor_refuses_a_corrupt_region_file(processes, topics, tmp_path):
 @pytest.mark.slow
 def test_monitor_computes_a_missing_region_once_and_caches_it(probe, processes, topics,
                                                               tmp_path):
-    # other model values than any installed region: the monitor must compute its own
-    other = [*p("model.vehicle.mass", 1700.0), *p("monitor.quick_region", True),
+    # other model values than any installed region: the monitor must compute its own (on a
+    # small table: this test is about computing once and caching, not about the table)
+    other = [*p("model.vehicle.mass", 1700.0), *p("model.region.steering_angle_max", 0.12),
+             *p("model.region.speed_max", 40.0), *p("monitor.quick_region", True),
              *p("monitor.cache_directory", tmp_path)]
     args = [*in_namespace(topics), *other]
     first = processes("monitor", *args)

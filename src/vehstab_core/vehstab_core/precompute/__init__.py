@@ -2,13 +2,13 @@
 
 from .basin_grid import NodeShape, NodeStar, node_basins, pack_nodes
 from .prediction import (
-    FOLD_COLUMNS, fold_piece_table, escape_table, ESCAPE_STEERING_STEP, ESCAPE_SPEEDS,
+    FOLD_COLUMNS, fold_piece_table, escape_table,
     ESCAPE_STATES, ESCAPE_MAX_SCALED_YAW_RATE, ESCAPE_STEP, ESCAPE_HORIZON
 )
 from .region import precompute_region
 
 __all__ = [
     'NodeShape', 'NodeStar', 'node_basins', 'pack_nodes', 'FOLD_COLUMNS', 'fold_piece_table',
-    'precompute_region', 'escape_table', 'ESCAPE_STEERING_STEP', 'ESCAPE_SPEEDS',
+    'precompute_region', 'escape_table',
     'ESCAPE_STATES', 'ESCAPE_MAX_SCALED_YAW_RATE', 'ESCAPE_STEP', 'ESCAPE_HORIZON'
 ]

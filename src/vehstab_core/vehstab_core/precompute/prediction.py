@@ -11,6 +11,8 @@ the bottleneck to the loss bound. Reference road throughout.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,9 +22,8 @@ from ..analysis.fold_normal_form import fold_exit_time, fold_normal_form
 from ..model.params import ModelParams
 from ..model.single_track import jacobian, rhs
 
-__all__ = ["FOLD_COLUMNS", "fold_piece_table", "escape_table", "ESCAPE_STEERING_STEP",
-           "ESCAPE_SPEEDS", "ESCAPE_STATES", "ESCAPE_MAX_SCALED_YAW_RATE", "ESCAPE_STEP",
-           "ESCAPE_HORIZON"]
+__all__ = ["FOLD_COLUMNS", "fold_piece_table", "escape_table", "ESCAPE_STATES",
+           "ESCAPE_MAX_SCALED_YAW_RATE", "ESCAPE_STEP", "ESCAPE_HORIZON"]
 
 FOLD_COLUMNS = ("beta", "r", "a", "b", "v_beta", "v_r", "w_beta", "w_r", "exit_time")
 """Columns of the ``vpiece_fold`` array (units: rad, rad/s, normal form as in FoldNormalForm, s)."""
@@ -43,11 +44,6 @@ def fold_piece_table(params: ModelParams, vpieces: list, valpha: list, vtypes: l
     return np.array(rows, dtype=float).reshape(-1, len(FOLD_COLUMNS))
 
 
-ESCAPE_STEERING_STEP = 0.01
-"""Finest spacing of the escape table in |delta| [rad] (coarser if the basin grid is)."""
-ESCAPE_SPEEDS = 16
-"""Most speeds (geometric over the table's V_eff range) of the escape table (fewer if the
-basin grid has fewer)."""
 ESCAPE_STATES = 25
 """Nodes in beta (over [-bound, bound]) and in psi (over [-ESCAPE_MAX_SCALED_YAW_RATE, +])."""
 ESCAPE_MAX_SCALED_YAW_RATE = 0.4
@@ -60,29 +56,53 @@ _ESCAPE_CHUNK = 40_000
 
 
 def escape_table(params: ModelParams, max_steering_angle: float, steering_step: float,
-                 speeds: int, speed_min: float, speed_max: float, bound: float
+                 speeds: int, speed_min: float, speed_max: float, bound: float,
+                 map_fn: Callable[[Callable, list], list] | None = None
                  ) -> dict[str, NDArray[np.float64]]:
     """Time [s, reference road] to |beta| = ``bound`` under held inputs on a grid of
     (|delta|, V_eff, beta, psi): arrays escape_delta, escape_speed, escape_beta, escape_psi and
     escape_time (shape of the four, +inf where the bound is not reached within
     ESCAPE_HORIZON), |delta| every ``steering_step`` [rad], ``speeds`` geometric speeds
-    [m/s]. One vectorised RK4 integration of every grid state (~30 CPU-s for 31 x 16 inputs);
-    the online path interpolates it (region/prediction.py :class:`EscapeTable`)."""
+    [m/s]. One vectorised RK4 integration of every grid state per speed (~30 CPU-s for
+    31 x 16 inputs); ``map_fn(fn, tasks)`` (default: the built-in map, serially) runs the
+    speeds, e.g. in a process pool. The online path interpolates the table
+    (region/prediction.py :class:`EscapeTable`)."""
     p = params.with_mu(params.road.mu_ref)
     n_d = max(int(round(max_steering_angle / steering_step)) + 1, 2)
     axes = (np.linspace(0.0, max_steering_angle, n_d),
             np.geomspace(speed_min, speed_max, max(speeds, 2)),
             np.linspace(-bound, bound, ESCAPE_STATES),
             np.linspace(-ESCAPE_MAX_SCALED_YAW_RATE, ESCAPE_MAX_SCALED_YAW_RATE, ESCAPE_STATES))
-    grid = [a.ravel() for a in np.meshgrid(*axes, indexing="ij")]
-    times = np.empty(grid[0].size)
+    tasks = [_EscapeTask(p, axes[0], float(v), axes[2], axes[3], bound) for v in axes[1]]
+    per_speed = (map_fn or (lambda fn, ts: list(map(fn, ts))))(_escape_task, tasks)
+    return {"escape_delta": axes[0], "escape_speed": axes[1], "escape_beta": axes[2],
+            "escape_psi": axes[3], "escape_time": np.stack(per_speed, axis=1)}
+
+
+@dataclass(frozen=True)
+class _EscapeTask:
+    """One speed of the escape table (picklable, for a process pool)."""
+
+    params: ModelParams
+    deltas: NDArray[np.float64]
+    speed: float
+    betas: NDArray[np.float64]
+    psis: NDArray[np.float64]
+    bound: float
+
+
+def _escape_task(task: _EscapeTask) -> NDArray[np.float64]:
+    """Escape times at one speed, shape (deltas, betas, psis)."""
+    d, b, psi = (a.ravel() for a in np.meshgrid(task.deltas, task.betas, task.psis,
+                                                 indexing="ij"))
+    v = np.full(d.size, task.speed)
+    times = np.empty(d.size)
+    wheelbase = task.params.vehicle.wheelbase
     for a in range(0, times.size, _ESCAPE_CHUNK):
         sl = slice(a, a + _ESCAPE_CHUNK)
-        d, v, b, psi = (g[sl] for g in grid)
-        times[sl] = _escape_times(p, d, v, np.stack([b, psi * v / p.vehicle.wheelbase], -1),
-                                  bound)
-    return {"escape_delta": axes[0], "escape_speed": axes[1], "escape_beta": axes[2],
-            "escape_psi": axes[3], "escape_time": times.reshape([a.size for a in axes])}
+        x = np.stack([b[sl], psi[sl] * v[sl] / wheelbase], -1)
+        times[sl] = _escape_times(task.params, d[sl], v[sl], x, task.bound)
+    return times.reshape(task.deltas.size, task.betas.size, task.psis.size)
 
 
 def _escape_times(p: ModelParams, d, v, x, bound: float) -> NDArray[np.float64]:

@@ -28,7 +28,7 @@ from ..phaseplane.cycles import subcritical_band
 from ..region.grip import LimitKind
 from ..region.table import RegionGrid
 from .basin_grid import NodeShape, node_basins, pack_nodes
-from .prediction import ESCAPE_SPEEDS, ESCAPE_STEERING_STEP, escape_table, fold_piece_table
+from .prediction import escape_table, fold_piece_table
 
 __all__ = ["precompute_region"]
 
@@ -283,10 +283,12 @@ def precompute_region(params: ModelParams, grid: RegionGrid = RegionGrid(),
     arrays["vpiece_fold"] = fold_piece_table(ref, curves.vpieces, curves.valpha, curves.vtypes,
                                              bound)
     if grid.basins:  # the escape table is costly offline data like the basins (~30 CPU-s)
-        say(0.995, "region: escape table")
+        speeds = min(grid.basin_speeds, grid.escape_speeds)
+        escape = _TaskRunner(workers, speeds, lambda f, t: say(0.99 + 0.01 * f, t))
         arrays.update(escape_table(
-            ref, grid.max_steering_angle, max(grid.basin_steering_step, ESCAPE_STEERING_STEP),
-            min(grid.basin_speeds, ESCAPE_SPEEDS), grid.speed_min, grid.speed_max, bound))
+            ref, grid.max_steering_angle, max(grid.basin_steering_step, grid.escape_steering_step),
+            speeds, grid.speed_min, grid.speed_max, bound,
+            map_fn=lambda fn, tasks: escape.run(fn, tasks, "escape table")))
     say(1.0, "region: done")
     header = {"model_hash": model_hash(params), "model": params.to_dict(),
               "grid": asdict(grid), "codim2_points": [p.to_dict() for p in boundary.points],

@@ -79,12 +79,18 @@ class RegionGrid:
     """Whether basin shapes are computed at all."""
     band_speeds: int = 48
     """Speeds (geometric) at which the end of the subcritical cycle is located."""
+    escape_steering_step: float = 0.01
+    """Finest spacing in |delta| of the prediction's escape table [rad] (the basin grid's
+    spacing where that is coarser)."""
+    escape_speeds: int = 16
+    """Most speeds (geometric) of the escape table (the basin grid's count where fewer)."""
 
     @classmethod
     def for_model(cls, params: ModelParams, quick: bool = False, basins: bool = True
                   ) -> "RegionGrid":
         """The grid of a preset's ``model.region``; ``quick``: the same extent, coarse spacing
-        (tests, previews: 61 rows, 41 columns, basin grid 0.01 rad x 16 speeds)."""
+        (tests, previews: 61 rows, 41 columns, basin grid 0.01 rad x 16 speeds, subcritical
+        band at 16 speeds, escape table 0.02 rad x 8 speeds)."""
         r = params.region
         grid = cls(speed_min=r.speed_min, speed_max=r.speed_max,
                    max_steering_angle=r.steering_angle_max, rows=r.rows, columns=r.columns,
@@ -92,7 +98,8 @@ class RegionGrid:
                    basins=basins)
         if quick:
             grid = replace(grid, rows=61, columns=41, basin_speeds=16,
-                           basin_steering_step=max(0.01, r.basin_steering_step))
+                           basin_steering_step=max(0.01, r.basin_steering_step),
+                           band_speeds=16, escape_steering_step=0.02, escape_speeds=8)
         return grid
 
     def row_speeds(self) -> Array:
