@@ -115,21 +115,21 @@ class Monitor:
                        "odom": f"{ns}/odom", "imu": f"{ns}/imu",
                        "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
         # car_topics: the input layer, profile odometry+imu, on this run's topics
-        inputs = ["-p", "monitor.inputs.profile:=odometry+imu",
-                  "-p", f"monitor.inputs.cg_offset_x:={self.rear_axle:.17g}",
+        inputs = ["-p", "inputs.profile:=odometry+imu",
+                  "-p", f"inputs.cg_offset_x:={self.rear_axle:.17g}",
                   *[a for q, topic in (("longitudinal_speed", "odom"), ("lateral_velocity", "odom"),
                                        ("yaw_rate", "imu"), ("lateral_acceleration", "imu"),
                                        ("steering_angle", "steering_angle"))
-                    for a in ("-p", f"monitor.inputs.{q}.topic:={self.topics[topic]}")],
+                    for a in ("-p", f"inputs.{q}.topic:={self.topics[topic]}")],
                   # the friction as known as in the VehicleState runs (else 10 assessments each)
-                  "-p", f"monitor.inputs.friction.topic:={self.topics['friction']}",
-                  "-p", "monitor.inputs.friction.type:=std_msgs/msg/Float64",
-                  "-p", "monitor.inputs.friction.field:=data"] if car_topics else []
+                  "-p", f"inputs.friction.topic:={self.topics['friction']}",
+                  "-p", "inputs.friction.type:=std_msgs/msg/Float64",
+                  "-p", "inputs.friction.field:=data"] if car_topics else []
         self.proc = subprocess.Popen(
             [str(LIB / "monitor"), "--ros-args", *inputs,
              "-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
-             "-p", f"monitor.state_depth:={depth}", "-p", f"monitor.qos.depth:={depth}",
-             "-p", "monitor.stale_timeout:=3600.0"],
+             "-p", f"state_depth:={depth}", "-p", f"qos.depth:={depth}",
+             "-p", "stale_timeout:=3600.0"],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
     def stop(self) -> int:
@@ -436,11 +436,11 @@ def path_cost_figures(context, params, states: list, results: dict) -> None:
     rear = load_preset(REPO / "config/vehicle.yaml").model.vehicle.rear_axle_distance
     car = MonitorNode(context=context, node_name="bench_input_monitor", namespace=ns,
                       parameter_overrides=[
-                          Parameter("monitor.inputs.profile", value="odometry+imu"),
-                          Parameter("monitor.inputs.cg_offset_x", value=float(rear)),
-                          Parameter("monitor.inputs.friction.topic", value=f"{ns}/friction"),
-                          Parameter("monitor.inputs.friction.type", value="std_msgs/msg/Float64"),
-                          Parameter("monitor.inputs.friction.field", value="data")])
+                          Parameter("inputs.profile", value="odometry+imu"),
+                          Parameter("inputs.cg_offset_x", value=float(rear)),
+                          Parameter("inputs.friction.topic", value=f"{ns}/friction"),
+                          Parameter("inputs.friction.type", value="std_msgs/msg/Float64"),
+                          Parameter("inputs.friction.field", value="data")])
     subs = car.state_subscription
     on = {topic: subs._callback(topic) for topic in car.layer.topics()}
     sensors, frames = CarSensors(params), CarFrames()
@@ -545,9 +545,9 @@ def simulator_rtf(rate: float, duration: float) -> tuple[float, dict]:
                              control_loop_qos("best_effort", 1000))
     proc = subprocess.Popen(
         [str(LIB / "simulator"), "--ros-args", "-r", f"__ns:={ns}",
-         "-p", "simulator.real_time_factor:=0.0", "-p", f"simulator.rate:={rate}",
-         "-p", f"simulator.duration:={duration}", "-p", "simulator.wait_for_subscribers:=1",
-         "-p", "simulator.manoeuvre.type:=sine_with_dwell", "-p", "simulator.publish_clock:=false"],
+         "-p", "real_time_factor:=0.0", "-p", f"rate:={rate}",
+         "-p", f"duration:={duration}", "-p", "wait_for_subscribers:=1",
+         "-p", "manoeuvre.type:=sine_with_dwell", "-p", "publish_clock:=false"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 600

@@ -100,8 +100,7 @@ def _params_file(out: Path, region: Path, known_friction: bool) -> Path:
     up by name), the estimator's inputs, the monitor's region."""
     import yaml
 
-    body = {"preset": "vehicle",
-            "estimator": {"inputs": {"profile": "odometry+imu",
+    nodes = {"estimator": {"inputs": {"profile": "odometry+imu",
                                      "lateral_velocity": {"topic": ""},
                                      "steering_angle": {"timeout": 1.0},
                                      **({"friction": {"topic": "/road_friction",
@@ -109,10 +108,12 @@ def _params_file(out: Path, region: Path, known_friction: bool) -> Path:
                                                       "field": "data"}}
                                         if known_friction else {})},
                           "input_depth": 10000, "qos": {"depth": 10000}},
-            "monitor": {"region_file": str(region), "state_depth": 10000,
-                        "qos": {"depth": 10000}}}
+             "monitor": {"region_file": str(region), "state_depth": 10000,
+                         "qos": {"depth": 10000}}}
+    doc = {"/**": {"ros__parameters": {"preset": "vehicle"}},
+           **{f"/**/{node}": {"ros__parameters": body} for node, body in nodes.items()}}
     path = out / "overrides.yaml"
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": body}}))
+    path.write_text(yaml.safe_dump(doc))
     return path
 
 
@@ -145,9 +146,9 @@ def run_nodes(config: Path, region: Path, sensors: Path, out: Path, rate: float,
     rec_dir = out / "recording"
     procs = []
     try:
-        procs.append(_start("recorder", *ros, "-p", "recorder.topics:=[/vehstab/state, "
-                            "/vehstab/stability]", "-p", f"recorder.output_dir:={rec_dir}",
-                            "-p", "recorder.queue_depth:=10000", log=out / "recorder.log"))
+        procs.append(_start("recorder", *ros, "-p", "topics:=[/vehstab/state, "
+                            "/vehstab/stability]", "-p", f"output_dir:={rec_dir}",
+                            "-p", "queue_depth:=10000", log=out / "recorder.log"))
         procs.append(_start("monitor", *ros, log=out / "monitor.log"))
         procs.append(_start("estimator", *ros, log=out / "estimator.log"))
         _wait_for_line(out / "monitor.log", "subscribing", 300.0)  # region and basins loaded

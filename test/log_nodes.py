@@ -212,7 +212,7 @@ def paced(rate_hz: float, count: int) -> Iterator[int]:
 
 
 def ros_args(**params: Any) -> list[str]:
-    """``--ros-args -p name:=value ...`` (dots in names: pass them as ``recorder__output_dir``)."""
+    """``--ros-args -p name:=value ...`` (dots in names: pass them as ``qos__depth``)."""
     out = ["--ros-args"]
     for key, value in params.items():
         name = key.replace("__", ".")

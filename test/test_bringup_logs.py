@@ -107,7 +107,7 @@ def test_bringup_rerun_streams_to_a_running_viewer(tmp_path):
         wait_for(lambda: "Listening for gRPC" in (tmp_path / "receiver.log").read_text(),
                  what="the rerun receiver")
         args = ["--rerun", f"rerun+http://127.0.0.1:{port}/proxy",
-                *ros_args(simulator__real_time_factor=4.0, bringup__max_duration=3.0)]
+                *ros_args(real_time_factor=4.0, max_duration=3.0)]
         with started("bringup", args, tmp_path) as proc:
             assert proc.wait(timeout_s=300.0) == 0, proc.output
             assert "streaming the rerun views to rerun+http" in proc.output

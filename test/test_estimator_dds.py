@@ -26,12 +26,12 @@ def _estimator_args(ns: str, **inputs) -> list[str]:
                             ("yaw_rate", "imu"), ("lateral_acceleration", "imu"),
                             ("longitudinal_acceleration", "imu"),
                             ("steering_angle", "steering_angle")):
-        args += p(f"estimator.inputs.{quantity}.topic", f"{ns}/{topic}")
+        args += p(f"inputs.{quantity}.topic", f"{ns}/{topic}")
     for key, value in inputs.items():
-        args += p(f"estimator.inputs.{key}", value)
+        args += p(f"inputs.{key}", value)
     # in namespace ns: its states on <ns>/vehstab/state; /diagnostics remapped into it
     return [*args, "-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
-            *p("estimator.diagnostics_period", 0.1)]
+            *p("diagnostics_period", 0.1)]
 
 
 def test_simulated_car_to_estimated_states(probe, processes):
@@ -45,14 +45,14 @@ def test_simulated_car_to_estimated_states(probe, processes):
     assert probe.until(lambda: probe.node.count_publishers(f"{ns}/vehstab/state") >= 1, 30.0), est.output
     # the simulator in the same namespace (<ns>/odom, <ns>/imu, ...), its own VehicleState
     # remapped out of the estimator's way
-    sim = processes("simulator", *p("simulator.outputs", "both"), "-r", f"__ns:={ns}",
+    sim = processes("simulator", *p("outputs", "both"), "-r", f"__ns:={ns}",
                     "-r", f"vehstab/state:={ns}/true_state",
-                    *p("simulator.publish_clock", False),
-                    *p("simulator.manoeuvre.type", "step_steer"),
-                    *p("simulator.manoeuvre.steering_angle", 0.02),
-                    *p("simulator.manoeuvre.start_time", 0.2),
-                    *p("simulator.manoeuvre.rise_time", 0.2), *p("simulator.duration", 2.0),
-                    *p("simulator.wait_for_subscribers", 2), *p("simulator.real_time_factor", 2.0))
+                    *p("publish_clock", False),
+                    *p("manoeuvre.type", "step_steer"),
+                    *p("manoeuvre.steering_angle", 0.02),
+                    *p("manoeuvre.start_time", 0.2),
+                    *p("manoeuvre.rise_time", 0.2), *p("duration", 2.0),
+                    *p("wait_for_subscribers", 2), *p("real_time_factor", 2.0))
     assert probe.until(lambda: len(true) >= 201, 60.0), sim.output
     assert sim.wait(30.0) == 0, sim.output
     assert probe.until(lambda: len(estimated) >= 195, 20.0), (len(estimated), est.output)
@@ -142,10 +142,10 @@ def test_nan_input_publishes_an_invalid_state_and_names_the_input(probe, process
 
 
 @pytest.mark.parametrize("args, message", [
-    (p("estimator.inputs.yaw_rate.field", "angular_velocity.w"),
-     "parameter estimator.inputs.yaw_rate.field: 'angular_velocity.w' at"),
-    (p("estimator.inputs.profile", "vehstab"),
-     "parameter estimator.inputs.profile: vehstab carries beta already"),
+    (p("inputs.yaw_rate.field", "angular_velocity.w"),
+     "parameter inputs.yaw_rate.field: 'angular_velocity.w' at"),
+    (p("inputs.profile", "vehstab"),
+     "parameter inputs.profile: vehstab carries beta already"),
 ])
 def test_a_wrong_configuration_is_refused_at_start(processes, args, message):
     est = processes("estimator", *args)

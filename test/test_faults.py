@@ -157,7 +157,7 @@ def _feed_monitor(probe, ns, region_path, tmp_path, faults):
                                    control_loop_qos("reliable", 10000))
     pub = probe.node.create_publisher(VehicleState, f"{ns}/vehstab/state",
                                       control_loop_qos("reliable", 100))
-    args = [*ros_args(monitor__region_file=str(region_path), monitor__hold_time=0.0),
+    args = [*ros_args(region_file=str(region_path), hold_time=0.0),
             *in_namespace(ns)]
     fed: list[tuple[VehicleState, str | None]] = []  # (state, fault name or None = good)
     with started("monitor", args, tmp_path) as mon:
@@ -351,16 +351,16 @@ def test_1khz_for_a_minute_loses_nothing_and_memory_stays_bounded(probe, ns, reg
                                                                   tmp_path):
     state_topic, stability_topic = f"{ns}/vehstab/state", f"{ns}/vehstab/stability"
     out = tmp_path / "logs"
-    rec_args = ros_args(recorder__output_dir=str(out), recorder__diagnostics_period_s=0.5,
-                        recorder__topics=[state_topic, stability_topic])
-    mon_args = [*ros_args(monitor__region_file=str(region_path), monitor__state_depth=DEPTH,
-                          monitor__qos__depth=DEPTH), *in_namespace(ns)]
+    rec_args = ros_args(output_dir=str(out), diagnostics_period_s=0.5,
+                        topics=[state_topic, stability_topic])
+    mon_args = [*ros_args(region_file=str(region_path), state_depth=DEPTH,
+                          qos__depth=DEPTH), *in_namespace(ns)]
     sim_args = [*ros_args(
-                        simulator__rate=1000.0, simulator__real_time_factor=1.0,
-                        simulator__duration=LOAD_WALL_S, simulator__qos__depth=DEPTH,
-                        simulator__manoeuvre__type="constant",
-                        simulator__manoeuvre__steering_angle=STEER_RAD,
-                        simulator__wait_for_subscribers=2, simulator__wait_timeout=60.0),
+                        rate=1000.0, real_time_factor=1.0,
+                        duration=LOAD_WALL_S, qos__depth=DEPTH,
+                        manoeuvre__type="constant",
+                        manoeuvre__steering_angle=STEER_RAD,
+                        wait_for_subscribers=2, wait_timeout=60.0),
                 "-r", f"__ns:={ns}"]  # its topics (vehstab/state, ...) in the test's namespace
     n_states = int(round(LOAD_WALL_S * 1000))
     probe.watch_monitor(f"{ns}/diagnostics")

@@ -117,12 +117,12 @@ def interfaces(tmp_path_factory) -> dict[str, str]:
 
 def _remapped(profile: str, ns: str, **extra) -> list[str]:
     """Parameters: the profile, each of its topics moved under ``ns``, and ``extra``."""
-    args = p("monitor.inputs.profile", profile)
+    args = p("inputs.profile", profile)
     for key, value in profile_settings(profile).items():
         if key.endswith(".topic") and value:
-            args += p(f"monitor.inputs.{key}", ns + value)
+            args += p(f"inputs.{key}", ns + value)
     for key, value in extra.items():
-        args += p(f"monitor.inputs.{key}", value)
+        args += p(f"inputs.{key}", value)
     return args
 
 
@@ -130,7 +130,7 @@ def _monitor_args(ns: str, region: Path) -> list[str]:
     """The monitor in namespace ``ns`` (status on <ns>/vehstab/stability; /diagnostics remapped
     into it); its inputs are the absolute topics of :func:`_remapped`."""
     return ["-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
-            *p("monitor.region_file", region), *p("monitor.hold_time", 0.0)]
+            *p("region_file", region), *p("hold_time", 0.0)]
 
 
 def _odom(t: float, vx: float, vy: float, r: float) -> Odometry:
@@ -241,14 +241,14 @@ def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
 def test_wrong_types_and_paths_are_refused_naming_the_parameter(changes, message):
     settings = {**profile_settings("odometry+imu"), **changes}
     with pytest.raises(SettingsError, match=r"^parameter monitor\.inputs\." + message):
-        check_types(config_from_settings("odometry+imu", settings), "monitor.")
+        check_types(config_from_settings("odometry+imu", settings))
 
 
 def test_the_monitor_refuses_a_wrong_field_path_at_start(processes, region_path):
     monitor = processes("monitor", *_monitor_args("/x", region_path),
                         *_remapped("odometry", "/x", **{"yaw_rate.field": "twist.angular.z"}))
     assert monitor.wait(30.0) == 2, monitor.output
-    assert "invalid parameter: parameter monitor.inputs.yaw_rate.field: 'twist.angular.z' " \
+    assert "invalid parameter: parameter inputs.yaw_rate.field: 'twist.angular.z' " \
            "at 'twist.angular'" in monitor.output
     assert "Traceback" not in monitor.output
 
@@ -330,22 +330,21 @@ def test_the_integration_parameter_files_configure_their_profile(name, interface
     from vehstab_ros.settings import flatten
 
     doc = yaml.safe_load((DOCS / f"{name}.yaml").read_text())
-    flat = flatten(doc["monitor"]["ros__parameters"])
-    given = {k[len("monitor.inputs."):]: v for k, v in flat.items()
-             if k.startswith("monitor.inputs.")}
+    flat = flatten(doc["/**/monitor"]["ros__parameters"])
+    given = {k[len("inputs."):]: v for k, v in flat.items() if k.startswith("inputs.")}
     profile = given.pop("profile")
     settings = profile_settings(profile, PRESET.model.vehicle.rear_axle_distance)
     assert set(given) <= set(settings), set(given) - set(settings)  # no misspelt key
     config = config_from_settings(profile, {**settings, **given})
-    assert set(check_types(config, "monitor.")) == set(config.topics())
+    assert set(check_types(config)) == set(config.topics())
 
 
 def test_every_input_parameter_is_documented():
     from vehstab_core.inputs import GLOBAL_KEYS, INPUT_KEYS, Quantity
 
     doc = (REPO / "docs" / "config.md").read_text()
-    names = ["monitor.inputs.profile"] + [f"monitor.inputs.<q>.{k}" for k in INPUT_KEYS] \
-        + [f"monitor.inputs.{k}" for k in GLOBAL_KEYS]
+    names = ["inputs.profile"] + [f"inputs.<q>.{k}" for k in INPUT_KEYS] \
+        + [f"inputs.{k}" for k in GLOBAL_KEYS]
     assert [n for n in names if f"`{n}`" not in doc] == []
     assert all(f"`{q.value}`" in doc for q in Quantity)
 
@@ -398,12 +397,12 @@ def test_simulated_car_topics_through_the_odometry_imu_profile(probe, processes,
     assert probe.until(lambda: probe.node.count_publishers(f"{ns}/vehstab/stability") >= 1,
                        30.0), monitor.output
     # the simulator in the same namespace: <ns>/vehstab/state, <ns>/odom, <ns>/imu, ...
-    sim = processes("simulator", *p("simulator.outputs", "both"), "-r", f"__ns:={ns}",
-                    *p("simulator.publish_clock", False),
-                    *p("simulator.manoeuvre.type", "ramp_steer"),
-                    *p("simulator.manoeuvre.start_time", 0.0),
-                    *p("simulator.manoeuvre.rate", 0.02), *p("simulator.duration", 2.0),
-                    *p("simulator.wait_for_subscribers", 1), *p("simulator.real_time_factor", 2.0))
+    sim = processes("simulator", *p("outputs", "both"), "-r", f"__ns:={ns}",
+                    *p("publish_clock", False),
+                    *p("manoeuvre.type", "ramp_steer"),
+                    *p("manoeuvre.start_time", 0.0),
+                    *p("manoeuvre.rate", 0.02), *p("duration", 2.0),
+                    *p("wait_for_subscribers", 1), *p("real_time_factor", 2.0))
     assert probe.until(lambda: len(states) >= 201, 60.0), sim.output
     assert sim.wait(30.0) == 0, sim.output
     assessed = lambda: [s for s in statuses if s.level != Level.STALE]  # noqa: E731

@@ -70,7 +70,7 @@ def simulator_args(topics, *extra: str) -> list[str]:
 
 
 def monitor_args(topics, region: Path, *extra: str) -> list[str]:
-    return [*in_namespace(topics), "-p", f"monitor.region_file:={region}", *extra]
+    return [*in_namespace(topics), "-p", f"region_file:={region}", *extra]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -90,18 +90,18 @@ def test_ramp_steer_through_simulator_and_monitor(probe, processes, topics, regi
     # Queues of 1000 (default 100): the test machines are shared, and a process starved for
     # more than half a second must not turn into a lost message here (the default's reasoning
     # is in docs/nodes.md); a monitor that is too slow overall still fails (backlog, STALE).
-    deep = [*p("monitor.state_depth", 1000), *p("monitor.qos.depth", 1000)]
+    deep = [*p("state_depth", 1000), *p("qos.depth", 1000)]
     # use_sim_time: the simulator's /clock drives the monitor's ROS clock (STALE stamps below)
     monitor = processes("monitor", *monitor_args(topics, region_path,
-                                                 *p("monitor.stale_timeout", stale), *deep,
+                                                 *p("stale_timeout", stale), *deep,
                                                  *p("use_sim_time", True)))
     # the monitor's statuses reach the probe before the first state is published; the simulator
     # waits for two state subscriptions (the probe's and the monitor's)
     assert probe.until(lambda: status_sub.get_publisher_count() >= 1, 30.0), monitor.output
     sim = processes("simulator", *simulator_args(
-        topics, *p("simulator.real_time_factor", 2.0), *p("simulator.duration", duration),
-        *p("simulator.rate", rate), *p("simulator.wait_for_subscribers", 2),
-        *p("simulator.qos.depth", 1000)))
+        topics, *p("real_time_factor", 2.0), *p("duration", duration),
+        *p("rate", rate), *p("wait_for_subscribers", 2),
+        *p("qos.depth", 1000)))
     n_expected = int(duration * rate) + 1
     assert probe.until(lambda: len(states) >= n_expected, 90.0), \
         f"{len(states)} states\n{sim.output}\n{monitor.output}"
@@ -180,7 +180,7 @@ def test_monitor_invalid_low_speed_and_publisher_qos(probe, processes, topics, r
     pub = probe.node.create_publisher(VehicleState, topics["state"],
                                       control_loop_qos(reliability, 100))
     monitor = processes("monitor", *monitor_args(topics, region_path,
-                                                 *p("monitor.hold_time", 0.0)))
+                                                 *p("hold_time", 0.0)))
     assert probe.until(lambda: pub.get_subscription_count() >= 1, 30.0), monitor.output
     assert monitor.wait_for_output(f"subscribing {reliability}", 5.0), monitor.output
     nan = float("nan")
@@ -226,7 +226,7 @@ def test_monitor_reports_stale_before_any_state(probe, processes, topics, region
     sub = probe.subscribe(StabilityStatus, topics["stability"])
     statuses = probe.received[topics["stability"]]
     monitor = processes("monitor", *monitor_args(topics, region_path,
-                                                 *p("monitor.stale_timeout", 3.0)),
+                                                 *p("stale_timeout", 3.0)),
                         sigint_ignored=True)
     assert probe.until(lambda: sub.get_publisher_count() >= 1, 30.0), monitor.output
     assert not statuses  # matched before the timeout ...
@@ -274,8 +274,8 @@ def test_monitor_lifecycle_through_change_state(probe, processes, topics, region
     bad_region = tmp_path / "bad.vsr"
     bad_region.write_bytes(b"not a region file" * 10)
     # hold_time 1 s of message time: a better state 0.1 s after a worse one is held back
-    mon = processes("monitor", *monitor_args(topics, region_path, *p("monitor.hold_time", 1.0),
-                                             *p("monitor.stale_timeout", 0.3)),
+    mon = processes("monitor", *monitor_args(topics, region_path, *p("hold_time", 1.0),
+                                             *p("stale_timeout", 0.3)),
                     "-r", f"__node:={name}", args=("--wait-for-manager",))
     bad = processes("monitor", *monitor_args(topics, bad_region), "-r", f"__node:={name}_bad",
                     args=("--wait-for-manager",))
@@ -339,7 +339,7 @@ def test_two_monitors_in_two_namespaces_side_by_side(probe, processes, region_pa
     cars = [f"/car{secrets.token_hex(3)}" for _ in range(2)]
     remapped = f"{cars[1]}/remapped_status"
     for car, extra in zip(cars, ([], ["-r", f"vehstab/stability:={remapped}"])):
-        processes("monitor", *p("monitor.region_file", region_path), "-r", f"__ns:={car}",
+        processes("monitor", *p("region_file", region_path), "-r", f"__ns:={car}",
                   *extra)
     outputs = [f"{cars[0]}/vehstab/stability", remapped]
     subs = [probe.subscribe(StabilityStatus, topic) for topic in outputs]
@@ -379,8 +379,8 @@ def test_simulator_at_1khz_publishes_clock_and_states(probe, processes, topics):
     probe.node.create_subscription(Clock, "/clock", probe.received["/clock"].append,
                                    control_loop_qos("best_effort", 1000))
     sim = processes("simulator", *simulator_args(
-        topics, *p("simulator.rate", 1000.0), *p("simulator.duration", 2.0),
-        *p("simulator.wait_for_subscribers", 1)))
+        topics, *p("rate", 1000.0), *p("duration", 2.0),
+        *p("wait_for_subscribers", 1)))
     assert probe.until(lambda: len(states) >= 2001, 60.0), f"{len(states)}\n{sim.output}"
     assert sim.wait(20.0) == 0, sim.output
     assert [s.sequence for s in states] == list(range(2001))
@@ -396,8 +396,8 @@ def test_simulator_command_overrides_and_friction_at_run_time(probe, processes, 
     cmd_pub = probe.node.create_publisher(VehicleCommand, topics["command"], 10)
     mu_pub = probe.node.create_publisher(Float64, topics["friction"], 10)
     sim = processes("simulator", *simulator_args(
-        topics, *p("simulator.manoeuvre.type", "constant"), *p("simulator.real_time_factor", 2.0),
-        *p("simulator.max_acceleration", 2.0), *p("simulator.wait_for_subscribers", 1)))
+        topics, *p("manoeuvre.type", "constant"), *p("real_time_factor", 2.0),
+        *p("max_acceleration", 2.0), *p("wait_for_subscribers", 1)))
     assert probe.until(lambda: states and cmd_pub.get_subscription_count() >= 1
                        and mu_pub.get_subscription_count() >= 1, 30.0), sim.output
     assert states[0].steering_angle == 0.0 and states[0].longitudinal_speed == 20.0
@@ -427,10 +427,10 @@ def test_simulator_command_overrides_and_friction_at_run_time(probe, processes, 
     # the parameter simulator.mu, set at run time through the parameter service
     client = AsyncParameterClient(probe.node, f"{topics['ns']}/simulator")  # in its namespace
     assert client.wait_for_services(10.0)
-    future = client.set_parameters([Parameter("simulator.mu", value=0.6)])
+    future = client.set_parameters([Parameter("mu", value=0.6)])
     assert probe.until(future.done, 10.0) and future.result().results[0].successful
     assert probe.until(lambda: states[-1].friction_coefficient == 0.6, 10.0)
-    refused = client.set_parameters([Parameter("simulator.mu", value=5.0)])  # out of range
+    refused = client.set_parameters([Parameter("mu", value=5.0)])  # out of range
     assert probe.until(refused.done, 10.0) and not refused.result().results[0].successful
     assert sim.stop() == 0, sim.output
 
@@ -442,8 +442,8 @@ def test_simulator_free_runs_faster_than_real_time(probe, processes, topics):
     # acknowledged once its queue is full (7 of 2001 at depth 100 in one CI run), so the writer
     # keeps the whole run (docs/nodes.md: lossless free-run needs a depth of the run's states).
     sim = processes("simulator", *simulator_args(
-        topics, *p("simulator.real_time_factor", 0.0), *p("simulator.duration", 20.0),
-        *p("simulator.wait_for_subscribers", 1), *p("simulator.qos.depth", 2001)),
+        topics, *p("real_time_factor", 0.0), *p("duration", 20.0),
+        *p("wait_for_subscribers", 1), *p("qos.depth", 2001)),
         sigint_ignored=True)
     assert probe.until(lambda: not sim.alive(), 60.0), sim.output
     assert sim.wait(5.0) == 0
@@ -453,9 +453,9 @@ def test_simulator_free_runs_faster_than_real_time(probe, processes, topics):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["-p", "simulator.rate:=-5.0"], r"invalid parameter: parameter simulator\.rate"),
-    (["-p", "simulator.manoeuvre.type:=drift"], r"simulator\.manoeuvre\.type: 'drift' is not one"),
-    (["-p", "simulator.rate:=100"], r"simulator\.rate: wrong type"),
+    (["-p", "rate:=-5.0"], r"invalid parameter: parameter rate"),
+    (["-p", "manoeuvre.type:=drift"], r"parameter manoeuvre\.type: 'drift' is not one"),
+    (["-p", "rate:=100"], r"parameter rate: wrong type"),
     (["-p", "model.vehicle.mass:=-1.0"], r"model\.vehicle\.mass: must be > 0"),
     (["-p", "preset:=nonexistent"], r"no preset 'nonexistent'"),
 ])
@@ -478,8 +478,8 @@ def test_monitor_refuses_a_corrupt_region_file(processes, topics, tmp_path):
 def test_monitor_computes_a_missing_region_once_and_caches_it(probe, processes, topics,
                                                               tmp_path):
     # other model values than any installed region: the monitor must compute its own
-    other = [*p("model.vehicle.mass", 1700.0), *p("monitor.quick_region", True),
-             *p("monitor.cache_directory", tmp_path)]
+    other = [*p("model.vehicle.mass", 1700.0), *p("quick_region", True),
+             *p("cache_directory", tmp_path)]
     args = [*in_namespace(topics), *other]
     first = processes("monitor", *args)
     assert first.wait_for_output(r"computing it once", 30.0), first.output
@@ -501,8 +501,8 @@ def test_monitor_computes_a_missing_region_once_and_caches_it(probe, processes, 
 @pytest.mark.slow
 def test_bringup_runs_the_default_scenario(processes, topics, tmp_path, region_path):
     out = tmp_path / "out"
-    run = processes("bringup", *simulator_args(topics, *p("simulator.real_time_factor", 1.0)),
-                    *monitor_args(topics, region_path), *p("bringup.output_directory", out))
+    run = processes("bringup", *simulator_args(topics, *p("real_time_factor", 1.0)),
+                    *monitor_args(topics, region_path), *p("output_directory", out))
     assert run.wait(180.0) == 0, run.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["preset"] == "vehicle" and summary["scenario"]["manoeuvre"]["type"] == \
@@ -522,9 +522,9 @@ def test_bringup_stack_scenario_goes_through_the_estimator(processes, topics, tm
     """bringup.scenario stack: simulator -> car topics -> estimator -> monitor -> recorder."""
     out = tmp_path / "out"
     ns = topics["ns"]  # the car topics are relative too: <ns>/odom, <ns>/imu, ...
-    run = processes("bringup", *simulator_args(topics, *p("simulator.real_time_factor", 4.0)),
-                    *monitor_args(topics, region_path), *p("bringup.output_directory", out),
-                    *p("bringup.scenario", "stack"), *p("bringup.max_duration", 3.0))
+    run = processes("bringup", *simulator_args(topics, *p("real_time_factor", 4.0)),
+                    *monitor_args(topics, region_path), *p("output_directory", out),
+                    *p("scenario", "stack"), *p("max_duration", 3.0))
     assert run.wait(120.0) == 0, run.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scenario"]["kind"] == "stack" and not summary["interrupted"]
@@ -543,8 +543,8 @@ def test_bringup_stack_scenario_goes_through_the_estimator(processes, topics, tm
 
 def test_bringup_stops_cleanly_on_sigint(processes, topics, tmp_path, region_path):
     out = tmp_path / "out"
-    run = processes("bringup", *simulator_args(topics, *p("simulator.manoeuvre.type", "constant")),
-                    *monitor_args(topics, region_path), *p("bringup.output_directory", out),
+    run = processes("bringup", *simulator_args(topics, *p("manoeuvre.type", "constant")),
+                    *monitor_args(topics, region_path), *p("output_directory", out),
                     sigint_ignored=True)
     assert run.wait_for_output(r"subscribing reliable", 60.0), run.output
     assert run.stop() == 0, run.output

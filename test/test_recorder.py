@@ -64,7 +64,7 @@ def probe(ros_context):
 
 def recorder_args(out: Path, **extra) -> list[str]:
     """The recorder's arguments, with a node name of its own (see ``log_nodes.unique_name``)."""
-    return [*ros_args(recorder__output_dir=str(out), recorder__diagnostics_period_s=0.2, **extra),
+    return [*ros_args(output_dir=str(out), diagnostics_period_s=0.2, **extra),
             "-r", f"__node:={unique_name('recorder')}"]
 
 
@@ -168,7 +168,7 @@ def test_a_later_best_effort_publisher_switches_the_subscription(probe, ros_cont
     """Reliable publisher first (reliable subscription), then a best-effort one appears: the
     recorder re-subscribes best effort and records both publishers' messages."""
     out = tmp_path / "logs"
-    args = recorder_args(out, recorder__discovery_period_s=0.1)
+    args = recorder_args(out, discovery_period_s=0.1)
     with started("recorder", args, tmp_path) as rec:
         wait_for(lambda: recording(probe, args), spin=probe.spin)
         late = Probe(ros_context, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -192,7 +192,7 @@ def test_a_later_best_effort_publisher_switches_the_subscription(probe, ros_cont
 
 def test_split_by_duration_gives_timestamped_self_contained_files(probe, tmp_path):
     out = tmp_path / "logs"
-    args = recorder_args(out, recorder__max_file_duration_s=0.5, recorder__file_prefix="split")
+    args = recorder_args(out, max_file_duration_s=0.5, file_prefix="split")
     with started("recorder", args, tmp_path) as rec:
         wait_for(lambda: recording(probe, args), spin=probe.spin)
         for i in paced(400.0, 800):  # 2 s
@@ -216,8 +216,8 @@ def test_kill_9_leaves_a_recoverable_file(probe, tmp_path):
     flush_interval_s + flush_check_period_s (0.2 + 0.05 s here) of messages."""
     out = tmp_path / "logs"
     flush, check = 0.2, 0.05
-    args = recorder_args(out, recorder__flush_interval_s=flush,
-                         recorder__flush_check_period_s=check)
+    args = recorder_args(out, flush_interval_s=flush,
+                         flush_check_period_s=check)
     with started("recorder", args, tmp_path) as rec:
         wait_for(lambda: recording(probe, args), spin=probe.spin)
         published = 0
@@ -253,7 +253,7 @@ def test_kill_9_leaves_a_recoverable_file(probe, tmp_path):
 def test_unwritable_directory_is_an_error_on_diagnostics_not_a_crash(probe, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    args = recorder_args(blocker / "logs", recorder__retry_period_s=0.2)
+    args = recorder_args(blocker / "logs", retry_period_s=0.2)
     with started("recorder", args, tmp_path) as rec:
         wait_for(lambda: probe.recorder_level == 2, spin=probe.spin, what="ERROR from the recorder")
         assert "not recording" in probe.recorder["_message"]
@@ -286,8 +286,8 @@ def tiny_disk(tmp_path):
 
 def test_full_disk_is_an_error_on_diagnostics_and_the_data_before_it_is_kept(probe, tmp_path,
                                                                              tiny_disk):
-    args = recorder_args(tiny_disk, recorder__retry_period_s=0.5, recorder__compression="none",
-                         recorder__chunk_size_bytes=8192)
+    args = recorder_args(tiny_disk, retry_period_s=0.5, compression="none",
+                         chunk_size_bytes=8192)
     with started("recorder", args, tmp_path) as rec:
         wait_for(lambda: recording(probe, args), spin=probe.spin)
         i = 0
@@ -311,9 +311,9 @@ def test_full_disk_is_an_error_on_diagnostics_and_the_data_before_it_is_kept(pro
 
 
 def test_bad_parameter_is_refused_with_status_2(tmp_path):
-    with started("recorder", ros_args(recorder__topics=["not a name!"]), tmp_path) as rec:
+    with started("recorder", ros_args(topics=["not a name!"]), tmp_path) as rec:
         assert rec.wait() == 2
-        assert "recorder.topics" in rec.output and "Traceback" not in rec.output
+        assert "parameter topics" in rec.output and "Traceback" not in rec.output
     with started("recorder", ["stray"], tmp_path, tag="2") as rec:
         assert rec.wait() == 2
         assert "unexpected arguments" in rec.output

@@ -65,12 +65,12 @@ def recorded_run(tmp_path_factory) -> Path:
     """A ramp-steer run (STABLE -> LOW_MARGIN -> UNSTABLE) recorded by the installed recorder."""
     tmp = tmp_path_factory.mktemp("recorded")
     out = tmp / "logs"
-    with started("recorder", ros_args(recorder__output_dir=str(out),
-                                      recorder__diagnostics_period_s=0.2), tmp) as rec, \
+    with started("recorder", ros_args(output_dir=str(out),
+                                      diagnostics_period_s=0.2), tmp) as rec, \
             started("monitor", [], tmp) as mon:
-        sim_args = ros_args(simulator__real_time_factor=4.0, simulator__duration=SIM_SECONDS,
-                            simulator__manoeuvre__rate=0.02, simulator__wait_for_subscribers=2,
-                            simulator__wait_timeout=60.0)
+        sim_args = ros_args(real_time_factor=4.0, duration=SIM_SECONDS,
+                            manoeuvre__rate=0.02, wait_for_subscribers=2,
+                            wait_timeout=60.0)
         with started("simulator", sim_args, tmp) as sim:
             assert sim.wait(timeout_s=120.0) == 0, sim.output
         n_states = int(SIM_SECONDS * 100)
@@ -108,8 +108,8 @@ def test_replay_into_a_fresh_monitor_reproduces_the_levels(recorded_run, ros_con
         # A name of its own, and a reliable subscription from the start: the test waits until
         # this monitor (not a lingering endpoint of the recording's) subscribes the states.
         name = unique_name("fresh_monitor")
-        deep = [*ros_args(monitor__state_depth=5000, monitor__qos__depth=5000,
-                          monitor__state_reliability="reliable"), "-r", f"__node:={name}"]
+        deep = [*ros_args(state_depth=5000, qos__depth=5000,
+                          state_reliability="reliable"), "-r", f"__node:={name}"]
         with started("monitor", deep, tmp_path, tag="-fresh") as mon:
             graph = listener.node
 

@@ -82,10 +82,10 @@ class Talker:
 def test_bridge_streams_the_views_with_region_overlays(ros_context, tmp_path):
     save = tmp_path / "live.rrd"
     region = paths.regions_directory() / "vehicle.vsr"
-    overrides = [Parameter("rerun.save", value=str(save)),
-                 Parameter("rerun.max_rate_hz", value=0.0)]
+    overrides = [Parameter("save", value=str(save)),
+                 Parameter("max_rate_hz", value=0.0)]
     if region.is_file():
-        overrides.append(Parameter("rerun.region_file", value=str(region)))
+        overrides.append(Parameter("region_file", value=str(region)))
     bridge = RerunBridge(context=ros_context, parameter_overrides=overrides)
     talker = Talker(ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -124,7 +124,7 @@ def test_bridge_streams_the_views_with_region_overlays(ros_context, tmp_path):
 
 def test_installed_bridge_finishes_the_file_on_sigint(ros_context, tmp_path):
     save = tmp_path / "bridge.rrd"
-    with started("rerun_bridge", ros_args(rerun__save=str(save)),
+    with started("rerun_bridge", ros_args(save=str(save)),
                  tmp_path) as proc:
         talker = Talker(ros_context)
         executor = SingleThreadedExecutor(context=ros_context)

@@ -407,7 +407,7 @@ def test_scan_cli_takes_the_profile_from_the_option_or_the_preset(stack_dir, reg
     assert kinds == {"car.mcap": "summary", "no_imu.mcap": "error"}
     # a preset whose estimator inputs name the profile (and move the IMU topic back where it is)
     doc = yaml.safe_load((REPO / "config" / "vehicle.yaml").read_text())
-    doc["/**"]["ros__parameters"]["estimator"]["inputs"] = {
+    doc["/**/estimator"]["ros__parameters"]["inputs"] = {
         "profile": "odometry+imu", "yaw_rate": {"topic": "/imu"}}
     preset = tmp_path / "car.yaml"
     preset.write_text(yaml.safe_dump(doc))
@@ -422,7 +422,7 @@ def test_scan_cli_takes_the_profile_from_the_option_or_the_preset(stack_dir, reg
     assert json.loads(capsys.readouterr().out)["profile"] == "vehstab"
     assert {r["kind"] for r in read_table(out)} == {"summary"}
     # a profile that is not one is refused by argparse, an unknown inputs key names itself
-    doc["/**"]["ros__parameters"]["estimator"]["inputs"]["yaw_rate"]["topik"] = "/x"
+    doc["/**/estimator"]["ros__parameters"]["inputs"]["yaw_rate"]["topik"] = "/x"
     preset.write_text(yaml.safe_dump(doc))
     assert main(base + ["--config", str(preset)]) == 2
     assert "inputs.yaw_rate.topik" in capsys.readouterr().err

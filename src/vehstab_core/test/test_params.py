@@ -93,6 +93,27 @@ def test_malformed_files_are_refused(tmp_path, text):
         load_preset(path)
 
 
+def test_node_entries_are_the_nodes_settings(tmp_path, config_dir):
+    """Each node's own settings in /**/<node> (or a named node entry), apart from /**."""
+    preset = load_preset(config_dir / "vehicle.yaml")
+    assert {"simulator", "monitor", "estimator", "bringup"} <= set(preset.nodes)
+    assert preset.nodes["monitor"]["grip_margin_fraction"] == 0.1
+    assert "rate" in preset.nodes["simulator"] and "model" not in preset.nodes
+    doc = _doc(config_dir)
+    doc["/car1/monitor"] = {"ros__parameters": {"hold_time": 0.05}}
+    loaded = load_preset(_write(tmp_path, doc))
+    assert loaded.nodes["monitor"]["hold_time"] == 0.05  # merged after /**/monitor
+    assert loaded.nodes["monitor"]["grip_margin_fraction"] == 0.1
+
+
+def test_the_old_layout_of_node_settings_is_refused(tmp_path, config_dir):
+    """Node sections inside /** (the layout before node entries) name the new one."""
+    doc = _doc(config_dir)
+    doc["/**"]["ros__parameters"]["monitor"] = doc.pop("/**/monitor")["ros__parameters"]
+    with pytest.raises(ConfigError, match=r"`monitor:` under the shared entry.*`/\*\*/monitor:`"):
+        load_preset(_write(tmp_path, doc))
+
+
 def test_missing_file_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="cannot read"):
         load_preset(tmp_path / "nope.yaml")
@@ -102,7 +123,7 @@ def test_hash_ignores_node_sections_but_not_model_values(tmp_path, config_dir):
     doc = _doc(config_dir)
     base = load_preset(_write(tmp_path, doc, "a.yaml"))
     doc2 = copy.deepcopy(doc)
-    doc2["/**"]["ros__parameters"]["monitor"] = {"rate": 50}
+    doc2["/**/monitor"] = {"ros__parameters": {"rate": 50}}
     assert load_preset(_write(tmp_path, doc2, "b.yaml")).hash == base.hash
     doc3 = copy.deepcopy(doc)
     doc3["/**"]["ros__parameters"]["model"]["vehicle"]["mass"] = 1650.0000001

@@ -12,7 +12,7 @@ reads them (its default profile ``odometry+imu``) and publishes VehicleState wit
 beta on ``vehstab/state``, the monitor assesses it and the recorder records it all. Every node
 reads ``share/vehstab_ros/config/<preset>.yaml``; topics are relative, so ``namespace`` moves
 the whole set. The same graphs run without ``launch`` as ``ros2 run vehstab_ros bringup``
-(``-p bringup.scenario:=stack``), which is what this workspace's demo uses: the ``launch``
+(``-p scenario:=stack``), which is what this workspace's demo uses: the ``launch``
 package has no PyPI wheel, so this file is checked structurally here (every executable and
 parameter it names exists: src/vehstab_ros/test/test_node_parts.py).
 """
@@ -28,18 +28,18 @@ NODES = {
     "stack": ("simulator", "estimator", "monitor", "recorder"),
 }
 """Executables started per scenario; the recorder writes ``out/vehstab_<UTC>_<NNNN>.mcap`` in
-the working directory (``recorder.output_dir``; docs/logs.md)."""
+the working directory (the recorder's ``output_dir``; docs/logs.md)."""
 
 SCENARIO_PARAMETERS = {
     "vehicle_state": {},
     "stack": {
-        "simulator": {"simulator.outputs": "car"},
-        "recorder": {"recorder.topics": ["vehstab/command", "vehstab/state",
-                                         "vehstab/stability", "/diagnostics", "odom", "imu",
-                                         "steering_angle"]},
+        "simulator": {"outputs": "car"},
+        "recorder": {"topics": ["vehstab/command", "vehstab/state", "vehstab/stability",
+                                "/diagnostics", "odom", "imu", "steering_angle"]},
     },
 }
-"""Parameters a scenario sets beyond the preset file, per executable."""
+"""Parameters a scenario sets beyond the preset file, per executable (the names it declares,
+without the node's name)."""
 
 
 def _nodes(scenario: str, params, preset, namespace) -> list:

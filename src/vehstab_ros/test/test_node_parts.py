@@ -26,7 +26,7 @@ from vehstab_ros.messages import (LEVEL_NAMES, command_from_msg, seconds_to_stam
 from vehstab_ros.monitor import DIAGNOSTIC_LEVELS, MONITOR_SPECS
 from vehstab_ros.qos import control_loop_qos, reliability_policy
 from vehstab_ros.settings import (MODEL_SPECS, ParamSpec, SettingsError, declare, flatten,
-                                  preset_defaults, unflatten)
+                                  preset_defaults, ros_name, unflatten)
 from vehstab_ros.simulator import SIMULATOR_SPECS
 from vehstab_msgs.msg import StabilityStatus, VehicleCommand
 
@@ -83,9 +83,20 @@ def test_all_presets_have_the_same_node_settings():
         assert nodes(preset_defaults(REPO / f"config/{other}.yaml")) == a, other
 
 
+def _doc_sections(doc: str) -> dict[str, str]:
+    """docs/config.md's node entries: ``/**/monitor`` heading -> the text up to the next one."""
+    parts = doc.split("\n### ")
+    return {part.split("`")[1]: part for part in parts[1:] if part.startswith("`/**/")}
+
+
 def test_every_parameter_is_documented():
     doc = (REPO / "docs/config.md").read_text()
-    missing = [s.name for s in ALL_SPECS + MODEL_SPECS if f"`{s.name}`" not in doc]
+    missing = [s.name for s in MODEL_SPECS if f"`{s.name}`" not in doc]
+    sections = _doc_sections(doc)
+    for spec in ALL_SPECS:  # each node's parameter in that node's table, by its ROS name
+        section = spec.name.split(".")[0]
+        if f"`{ros_name(spec.name)}`" not in sections.get(f"/**/{section}", ""):
+            missing.append(spec.name)
     assert not missing, f"not in docs/config.md: {missing}"
     assert "`preset`" in doc
 
@@ -128,10 +139,10 @@ def test_declare_refuses_bad_values_with_the_name(node, override, match):
 
 
 @pytest.mark.parametrize("override, match", [
-    (Parameter("monitor.warning_rule", value="sometimes"),
-     r"monitor.warning_rule: 'sometimes' is not one of static, predictive"),
-    (Parameter("monitor.prediction_horizon", value=-1.0), r"monitor.prediction_horizon"),
-    (Parameter("monitor.predict", value="yes"), r"monitor.predict: wrong type"),
+    (Parameter("warning_rule", value="sometimes"),
+     r"parameter warning_rule: 'sometimes' is not one of static, predictive"),
+    (Parameter("prediction_horizon", value=-1.0), r"parameter prediction_horizon"),
+    (Parameter("predict", value="yes"), r"parameter predict: wrong type"),
 ])
 def test_monitor_refuses_bad_prediction_settings(override, match):
     from vehstab_ros.monitor import MonitorNode
@@ -153,14 +164,67 @@ def test_monitor_takes_the_predictive_rule():
     rclpy.init(context=context)
     try:
         node = MonitorNode(context=context, autostart=False, parameter_overrides=[
-            Parameter("monitor.warning_rule", value="predictive"),
-            Parameter("monitor.prediction_horizon", value=0.8)])
+            Parameter("warning_rule", value="predictive"),
+            Parameter("prediction_horizon", value=0.8)])
         assert (node._options.warning_rule, node._options.prediction_horizon) == (
             WarningRule.PREDICTIVE, 0.8)
         assert not node._options.predict
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def _with_parameter_file(tmp_path, doc: dict, make):
+    """``make(context)`` in a context whose command line is ``--ros-args --params-file F``."""
+    import yaml
+
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    context = rclpy.context.Context()
+    rclpy.init(args=["node", "--ros-args", "--params-file", str(path)], context=context)
+    try:
+        return make(context)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_a_parameter_file_gives_each_node_its_own_entry(tmp_path):
+    """Shared values in /**, each node's own in /**/<node> without the node's name in the
+    parameter names; the same name (qos.depth) in two entries stays apart, and a node in
+    another namespace still takes its entry."""
+    from vehstab_ros.monitor import MonitorNode
+    from vehstab_ros.simulator import SimulatorNode
+
+    doc = {"/**": {"ros__parameters": {"use_sim_time": True}},
+           "/**/monitor": {"ros__parameters": {"hold_time": 0.05, "qos": {"depth": 7}}},
+           "/**/simulator": {"ros__parameters": {"rate": 250.0, "qos": {"depth": 9}}}}
+
+    def make(context):
+        mon = MonitorNode(context=context, autostart=False, namespace="/car1")
+        sim = SimulatorNode(context=context)
+        try:
+            return ({k: mon._p[k] for k in ("monitor.hold_time", "monitor.qos.depth")},
+                    {k: sim.settings[k] for k in ("simulator.rate", "simulator.qos.depth")},
+                    mon.get_parameter("hold_time").value,
+                    [n.get_clock().ros_time_is_active for n in (mon, sim)])
+        finally:
+            mon.destroy_node()
+            sim.destroy_node()
+
+    mon, sim, declared, sim_time = _with_parameter_file(tmp_path, doc, make)
+    assert mon == {"monitor.hold_time": 0.05, "monitor.qos.depth": 7}
+    assert sim == {"simulator.rate": 250.0, "simulator.qos.depth": 9}
+    assert declared == 0.05 and sim_time == [True, True]
+
+
+def test_the_old_prefixed_parameter_names_are_refused(tmp_path):
+    """The layout before node entries (/**: monitor: {...}, i.e. monitor.hold_time) would be
+    ignored by ROS without a word: the node refuses it and names the new parameter."""
+    from vehstab_ros.monitor import MonitorNode
+
+    doc = {"/**": {"ros__parameters": {"monitor": {"hold_time": 0.05}}}}
+    with pytest.raises(SettingsError, match=r"monitor\.hold_time: .*use hold_time"):
+        _with_parameter_file(tmp_path, doc, lambda c: MonitorNode(context=c, autostart=False))
 
 
 @pytest.mark.parametrize("namespace, prefix", [("", ""), ("/car1", "/car1")])
@@ -178,7 +242,7 @@ def test_every_node_s_topics_follow_its_namespace(namespace, prefix):
     try:
         sim_time = [Parameter("use_sim_time", value=bool(namespace))]  # honoured by each
         sim = SimulatorNode(context=context, namespace=namespace or None, parameter_overrides=[
-            Parameter("simulator.outputs", value="both"), *sim_time])
+            Parameter("outputs", value="both"), *sim_time])
         est = EstimatorNode(context=context, namespace=namespace or None,
                             parameter_overrides=sim_time)
         rec = Recorder(context=context, namespace=namespace or None, parameter_overrides=sim_time)
@@ -338,7 +402,7 @@ def test_launch_file_names_installed_executables_and_declared_parameters():
     for scenario_name, per_node in extra.items():
         for executable, params in per_node.items():
             assert executable in nodes[scenario_name]
-            declared = {spec.name: spec for spec in specs[executable]}
+            declared = {ros_name(spec.name): spec for spec in specs[executable]}
             for name, value in params.items():
                 spec = declared[name]  # KeyError: not a parameter of that node
                 assert type(value) is type(spec.default), name

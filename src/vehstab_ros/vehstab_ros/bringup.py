@@ -267,7 +267,7 @@ def _summary_lines(summary: dict[str, Any]) -> list[str]:
 
 def _bringup_setting(context, name: str):
     """One ``bringup.*`` parameter, read before the nodes exist (a throw-away node declares it)."""
-    probe = Node("bringup_settings", context=context, start_parameter_services=False)
+    probe = Node("bringup", context=context, start_parameter_services=False)
     try:
         _, defaults = declare_preset(probe)
         return declare(probe, [s for s in BRINGUP_SPECS if s.name == _B + name], defaults)[
@@ -296,15 +296,15 @@ def _node_overrides(context, entries: list[NodeEntry], stack: bool
     # observer's) has matched, so that no node misses the first states.
     depth = _bringup_setting(context, "queue_depth")
     out = {
-        "simulator": [Parameter("simulator.wait_for_subscribers", Parameter.Type.INTEGER,
+        "simulator": [Parameter("wait_for_subscribers", Parameter.Type.INTEGER,
                                 sum(e.subscribes_state for e in entries)),
-                      Parameter("simulator.qos.depth", Parameter.Type.INTEGER, depth)],
-        "monitor": [Parameter("monitor.state_depth", Parameter.Type.INTEGER, depth),
-                    Parameter("monitor.qos.depth", Parameter.Type.INTEGER, depth)]}
+                      Parameter("qos.depth", Parameter.Type.INTEGER, depth)],
+        "monitor": [Parameter("state_depth", Parameter.Type.INTEGER, depth),
+                    Parameter("qos.depth", Parameter.Type.INTEGER, depth)]}
     if stack:
-        out["simulator"].append(Parameter("simulator.outputs", Parameter.Type.STRING, "car"))
-        out["estimator"] = [Parameter("estimator.input_depth", Parameter.Type.INTEGER, depth),
-                            Parameter("estimator.qos.depth", Parameter.Type.INTEGER, depth)]
+        out["simulator"].append(Parameter("outputs", Parameter.Type.STRING, "car"))
+        out["estimator"] = [Parameter("input_depth", Parameter.Type.INTEGER, depth),
+                            Parameter("qos.depth", Parameter.Type.INTEGER, depth)]
     return out
 
 
@@ -323,10 +323,10 @@ def _stack_wiring(sim: SimulatorNode) -> list[Parameter]:
     """The estimator's inputs on the simulator's car topics (its output, vehstab/state, is the
     monitor's input by name). The simulator's Imu carries no a_x (its linear_acceleration.x is
     0 whatever the speed does), so the a_x input is turned off: the filter uses dV_x/dt."""
-    return [Parameter(f"estimator.inputs.{quantity}.topic", Parameter.Type.STRING,
+    return [Parameter(f"inputs.{quantity}.topic", Parameter.Type.STRING,
                       sim.resolve_topic_name(name))
             for name, quantities in _CAR_INPUTS.items() for quantity in quantities] + [
-        Parameter("estimator.inputs.longitudinal_acceleration.topic", Parameter.Type.STRING, "")]
+        Parameter("inputs.longitudinal_acceleration.topic", Parameter.Type.STRING, "")]
 
 
 def _make_nodes(context, nodes: list[Node], entries: list[NodeEntry], stack: bool

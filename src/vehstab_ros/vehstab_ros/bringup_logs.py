@@ -75,8 +75,8 @@ def make_recorder(context: Any, simulator: Any, monitor: Any, output_dir: str | 
              state_topic or simulator.resolve_topic_name(topics.STATE),
              monitor.stability_topic, monitor.resolve_topic_name(topics.DIAGNOSTICS),
              *extra_topics]  # fully qualified: the recorder node resolves nothing further
-    overrides = [Parameter("recorder.topics", value=list(dict.fromkeys(names))),
-                 Parameter("recorder.output_dir", value=str(output_dir))]
+    overrides = [Parameter("topics", value=list(dict.fromkeys(names))),
+                 Parameter("output_dir", value=str(output_dir))]
     return Recorder(context=context, parameter_overrides=overrides, **node_options)
 
 
@@ -85,10 +85,10 @@ def make_bridge(context: Any, target: str, region_file: str | Path | None, **nod
     overlays. Raises VehstabError (viewer unreachable) or SettingsError."""
     from vehstab_ros.rerun_bridge import RerunBridge
 
-    overrides = [Parameter("rerun.spawn", value=True) if target == "spawn"
-                 else Parameter("rerun.connect", value=str(target))]
+    overrides = [Parameter("spawn", value=True) if target == "spawn"
+                 else Parameter("connect", value=str(target))]
     if region_file:
-        overrides.append(Parameter("rerun.region_file", value=str(region_file)))
+        overrides.append(Parameter("region_file", value=str(region_file)))
     return RerunBridge(context=context, parameter_overrides=overrides, **node_options)
 
 

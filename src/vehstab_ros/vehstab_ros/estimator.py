@@ -119,7 +119,7 @@ def _filter_settings(p: dict) -> EstimatorSettings:
     try:
         return EstimatorSettings(**{k: p[_P + k] for k in _FILTER_TEXT})
     except (TypeError, ValueError) as exc:
-        raise SettingsError(f"parameter {_P}*: {exc}") from None
+        raise SettingsError(f"estimator filter parameters: {exc}") from None
 
 
 class EstimatorNode(Node):
@@ -139,17 +139,17 @@ class EstimatorNode(Node):
         self.inputs = declare_inputs(self, _P, self.model.vehicle.rear_axle_distance,
                                      DEFAULT_PROFILE)
         if self.inputs is None:
-            raise SettingsError(f"parameter {_P}inputs.profile: vehstab carries beta already; "
+            raise SettingsError(f"parameter inputs.profile: vehstab carries beta already; "
                                 "choose a profile of sensor topics (e.g. odometry+imu)")
         if self.inputs.beta_source is not BetaSource.ESTIMATOR:
-            raise SettingsError(f"parameter {_P}inputs.beta_source: must be estimator here, "
+            raise SettingsError(f"parameter inputs.beta_source: must be estimator here, "
                                 f"got {self.inputs.beta_source.value}")
-        classes = check_types(self.inputs, _P)
+        classes = check_types(self.inputs)
         self.slot = EstimatorSlot(SideslipEstimator(self.model, _filter_settings(p)))
         try:
             self.layer = InputLayer(self.inputs, self.slot, "the estimator node (EKF)")
         except ConfigError as exc:
-            raise SettingsError(f"parameter {_P}{exc}") from None
+            raise SettingsError(f"parameter {exc}") from None
         self._frame = p[_P + "frame_id"]
         self.sequence = 0
         self.counts: Counter[str] = Counter()

@@ -96,20 +96,20 @@ def _check_spec(spec: InputSpec) -> None:
                               f"{end}, not a {TIME_TYPE}")
 
 
-def check_types(config: InputConfig, section: str) -> dict[str, Any]:
+def check_types(config: InputConfig) -> dict[str, Any]:
     """Check every type and path of ``config``; return topic -> message class.
 
-    Raises :class:`SettingsError` naming ``<section>inputs.<quantity>.<key>``.
+    Raises :class:`SettingsError` naming the parameter, ``inputs.<quantity>.<key>``.
     """
     for spec in config.inputs:
         try:
             message_class(spec.type)
         except ConfigError as exc:
-            raise SettingsError(f"parameter {section}{spec.parameter}.type: {exc}") from None
+            raise SettingsError(f"parameter {spec.parameter}.type: {exc}") from None
         try:
             _check_spec(spec)
         except ConfigError as exc:
-            raise SettingsError(f"parameter {section}{exc}") from None
+            raise SettingsError(f"parameter {exc}") from None
     return {topic: message_class(type_name)
             for topic, (type_name, _) in config.topics().items()}
 
@@ -144,7 +144,7 @@ def declare_inputs(node: Node, section: str, rear_axle_distance: float,
     try:
         return config_from_settings(name, settings)
     except ConfigError as exc:
-        raise SettingsError(f"parameter {section}{exc}") from None
+        raise SettingsError(f"parameter {exc}") from None
 
 
 class InputSubscriptions:

@@ -140,7 +140,7 @@ def _assess_options(p: dict) -> AssessOptions:
     if (len(mu_interval) != 2 or not all(isinstance(v, float) and math.isfinite(v) and v > 0
                                          for v in mu_interval)
             or not mu_interval[0] < mu_interval[1]):
-        raise SettingsError(f"parameter {_P}mu_interval: must be [low, high] with "
+        raise SettingsError(f"parameter mu_interval: must be [low, high] with "
                             f"0 < low < high, got {mu_interval!r}")
     return AssessOptions(
         steering_margin_fraction=p[_P + "steering_margin_fraction"],
@@ -197,7 +197,7 @@ class MonitorNode(LifecycleNode):
         self._options = _assess_options(p)
         # inputs before the region: a wrong type or field path is refused before a long start
         self.inputs = declare_inputs(self, _P, self.model.vehicle.rear_axle_distance)
-        self._input_classes = None if self.inputs is None else check_types(self.inputs, _P)
+        self._input_classes = None if self.inputs is None else check_types(self.inputs)
         self.state_topic = self.resolve_topic_name(topics.STATE)
         self.stability_topic = self.resolve_topic_name(topics.STABILITY)
         """Fully qualified (expanded and remapped) names of the state and status topics."""

@@ -1,6 +1,6 @@
 """Recorder: raw (serialised) subscriptions to a list of topics, written to MCAP files.
 
-``ros2 run vehstab_ros recorder [--ros-args -p recorder.output_dir:=out -p recorder.topics:="[...]"
+``ros2 run vehstab_ros recorder [--ros-args -p output_dir:=out -p topics:="[...]"
 ...]``; the default topics are relative (``vehstab/state`` ...: ``/vehstab/...`` in the default
 namespace, ``/car1/vehstab/...`` with ``-r __ns:=/car1``) plus ``/diagnostics``.; parameters: :data:`RECORDER_SPECS` (``recorder.*``, with units and ranges) and ``preset``
 (default ``vehicle``: its name and model hash go into the metadata record).
@@ -180,13 +180,13 @@ class Recorder(Node):
     def _resolve_topics(self, names: list[str]) -> list[str]:
         """Fully qualified names of ``recorder.topics`` (namespace and remapping applied)."""
         if not names:
-            raise SettingsError(f"parameter {_R}topics: must be a non-empty list of topic names")
+            raise SettingsError(f"parameter topics: must be a non-empty list of topic names")
         out = []
         for name in names:
             try:
                 out.append(self.resolve_topic_name(name))
             except RuntimeError as exc:  # rclpy's RCLError: "failed to resolve name: ..."
-                raise SettingsError(f"parameter {_R}topics: {name!r} is not a valid topic "
+                raise SettingsError(f"parameter topics: {name!r} is not a valid topic "
                                     f"name ({exc})") from None
         return out
 
@@ -406,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     extra = remove_ros_args(argv)[1:]
     if extra:
         print(f"recorder: error: unexpected arguments {extra}; settings are ROS parameters "
-              "(--ros-args -p recorder.output_dir:=DIR ...)", file=sys.stderr)
+              "(--ros-args -p output_dir:=DIR ...)", file=sys.stderr)
         return 2
     def close(node: Recorder) -> None:
         summary = node.close()

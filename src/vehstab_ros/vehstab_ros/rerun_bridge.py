@@ -1,21 +1,21 @@
 """rerun_bridge: the rerun views of ``vehstab rerun``, live, from the running topics.
 
-``ros2 run vehstab_ros rerun_bridge [--ros-args -p rerun.connect:=URL | -p rerun.spawn:=true |
--p rerun.save:=FILE.rrd ...]``
+``ros2 run vehstab_ros rerun_bridge [--ros-args -p connect:=URL | -p spawn:=true |
+-p save:=FILE.rrd ...]``
 
 Subscribes ``VehicleState``, ``VehicleCommand`` and ``StabilityStatus`` (best effort, which also
 receives reliable publishers) and hands plain numbers to
 :class:`vehstab_core.viz.rerun_live.LiveRerunView`: the same entities, styles and blueprint as the
-converter of recorded logs, decimated to ``rerun.max_rate_hz`` rows per second. Time lines are
+converter of recorded logs, decimated to ``max_rate_hz`` rows per second. Time lines are
 those of the converter: ``time`` from the messages' stamps (states and commands their
 ``header.stamp``, statuses their ``source_stamp``, the stamp of the state judged), seconds since
 the first one, so that a loaded machine's late deliveries do not bend the curves; ``log_time``:
 receive time. Topics are relative (``vehstab/state`` ...: ``/vehstab/...`` in the default
 namespace; ``-r __ns:=/car1`` or remapping moves them).
-With ``rerun.region_file`` (the monitor's region; empty = none) the boundary curves, equilibria
-and basin edge are drawn as well. Sinks: a running viewer at ``rerun.connect`` (start one with
+With ``region_file`` (the monitor's region; empty = none) the boundary curves, equilibria
+and basin edge are drawn as well. Sinks: a running viewer at ``connect`` (start one with
 ``rerun``; its default address is ``rerun+http://127.0.0.1:9876/proxy``), a viewer started by the
-node (``rerun.spawn``), and/or an ``.rrd`` file (``rerun.save``). The ``bringup`` executable adds
+node (``spawn``), and/or an ``.rrd`` file (``save``). The ``bringup`` executable adds
 this node with ``--rerun [URL]``.
 """
 from __future__ import annotations
@@ -35,7 +35,7 @@ from vehstab_ros import topics
 from vehstab_ros.log_topics import run_until_signal
 from vehstab_ros.settings import ParamSpec, SettingsError, declare, declare_preset
 
-_P = "rerun."
+_P = "rerun_bridge."
 BRIDGE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(_P + "connect", "", "gRPC URL of a running rerun viewer (e.g. "
               "rerun+http://127.0.0.1:9876/proxy); empty: none"),
@@ -68,8 +68,7 @@ class RerunBridge(Node):
 
             overlays = load_overlay(p[_P + "region_file"])
         if not (p[_P + "connect"] or p[_P + "spawn"] or p[_P + "save"]):
-            raise SettingsError("rerun_bridge needs a sink: rerun.connect, rerun.spawn or "
-                                "rerun.save")
+            raise SettingsError("rerun_bridge needs a sink: parameter connect, spawn or save")
         self.view = LiveRerunView(connect=p[_P + "connect"] or None, spawn=p[_P + "spawn"],
                                   save=p[_P + "save"] or None, overlays=overlays,
                                   options=LiveOptions(max_rate_hz=p[_P + "max_rate_hz"]))

@@ -1,15 +1,24 @@
 """Node parameters: one declared specification per parameter, defaults from the preset file.
 
 Every node of this package takes its parameters from a preset file in ROS parameter-file form
-(``config/<preset>.yaml``, installed to ``share/vehstab_ros/config/``)::
+(``config/<preset>.yaml``, installed to ``share/vehstab_ros/config/``): what all nodes share in
+the ``/**`` entry, each node's own settings in an entry of its own, without the node's name
+inside the parameter names::
 
     /**:
       ros__parameters:
         preset: vehicle            # the preset's name (also a parameter of every node)
         model: {...}               # the vehicle (vehstab_core validates it; its hash names a region)
-        simulator: {...}           # node sections: simulator.*, monitor.*, bringup.*
-        monitor: {...}
-        bringup: {...}
+    /**/simulator:                 # the simulator's parameters: rate, qos.depth, manoeuvre.type, ...
+      ros__parameters: {...}
+    /**/monitor:
+      ros__parameters: {...}
+
+Inside this package a node's parameters keep their section as a prefix (``ParamSpec`` names
+``monitor.qos.depth``; the dicts :func:`declare` returns), so that one dict of a whole preset
+(:func:`preset_defaults`) holds every node's values apart; :func:`ros_name` drops the prefix for
+the name the node declares (``qos.depth``). A command line or parameter file that still uses the
+prefixed name (the layout before node entries) is refused with a message saying the new name.
 
 How a node gets its values: it declares ``preset`` first (default ``vehicle``), reads the installed
 file of that preset, and declares each of its parameters (:class:`ParamSpec`) with the value found
@@ -26,7 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,12 +45,13 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.node import Node
 from vehstab_core.errors import ConfigError
-from vehstab_core.model.params import ModelParams, RegionRange, flatten_section, parse_model_section
+from vehstab_core.model.params import (NODE_SECTIONS, ModelParams, RegionRange, flatten_section,
+                                       parse_model_section, read_parameter_file)
 
 from vehstab_ros import paths
 
 __all__ = ["SettingsError", "ParamSpec", "declare", "declare_preset", "declare_model",
-           "MODEL_SPECS", "flatten", "unflatten", "preset_defaults"]
+           "MODEL_SPECS", "flatten", "unflatten", "preset_defaults", "ros_name"]
 
 
 class SettingsError(RuntimeError):
@@ -50,7 +60,8 @@ class SettingsError(RuntimeError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One node parameter: name (dotted, e.g. ``simulator.rate``), default and rules."""
+    """One node parameter: name (dotted, with the node's section: ``simulator.rate``, declared
+    as ``rate``; see :func:`ros_name`), default and rules."""
 
     name: str
     default: Any
@@ -97,19 +108,23 @@ def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def ros_name(name: str) -> str:
+    """The name a node declares for a specification's name: its section dropped
+    (``monitor.qos.depth`` -> ``qos.depth``); shared names (``preset``, ``model.*``) unchanged."""
+    section, sep, rest = name.partition(".")
+    return rest if sep and section in NODE_SECTIONS else name
+
+
 def preset_defaults(path: Path) -> dict[str, Any]:
-    """The flattened ``ros__parameters`` of a preset file (all node entries merged)."""
+    """A preset file's values, flattened: the shared entry's as they are (``model.road.mu``),
+    each node entry's under its section (``/**/monitor`` -> ``monitor.qos.depth``)."""
     try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        entries = read_parameter_file(yaml.safe_load(path.read_text()), str(path))
+    except (OSError, yaml.YAMLError, ConfigError) as exc:
         raise SettingsError(f"cannot read preset file {path}: {exc}") from None
-    merged: dict[str, Any] = {}
-    if isinstance(doc, Mapping):
-        for body in doc.values():
-            if isinstance(body, Mapping) and isinstance(body.get("ros__parameters"), Mapping):
-                merged.update(flatten(body["ros__parameters"]))
-    if not merged:
-        raise SettingsError(f"{path} is not a ROS parameter file with ros__parameters")
+    merged = flatten(entries.shared)
+    for node, params in entries.nodes.items():
+        merged.update(flatten(params, f"{node}."))
     return merged
 
 
@@ -148,13 +163,15 @@ def declare(node: Node, specs: Iterable[ParamSpec], defaults: Mapping[str, Any])
     """
     values: dict[str, Any] = {}
     for spec in specs:
+        name = ros_name(spec.name)
+        _refuse_prefixed(node, spec.name, name)
         default = _coerce(spec, defaults.get(spec.name, spec.default))
         try:
-            p = node.declare_parameter(spec.name, default, spec.descriptor())
+            p = node.declare_parameter(name, default, spec.descriptor())
         except InvalidParameterValueException as exc:
-            raise SettingsError(f"parameter {spec.name}: {exc}") from None
+            raise SettingsError(f"parameter {name}: {exc}") from None
         except (InvalidParameterTypeException, ParameterException, TypeError) as exc:
-            raise SettingsError(f"parameter {spec.name}: wrong type (expected "
+            raise SettingsError(f"parameter {name}: wrong type (expected "
                                 f"{type(spec.default).__name__} like {spec.default!r}): {exc}"
                                 ) from None
         value = p.value
@@ -163,13 +180,26 @@ def declare(node: Node, specs: Iterable[ParamSpec], defaults: Mapping[str, Any])
             value = float(value)
         if isinstance(spec.default, (float, int)) and not isinstance(spec.default, bool) \
                 and isinstance(value, float) and math.isnan(value) and spec.range is not None:
-            raise SettingsError(f"parameter {spec.name}: NaN is not allowed "
+            raise SettingsError(f"parameter {name}: NaN is not allowed "
                                 f"(range [{spec.range[0]}, {spec.range[1]}])")
         if spec.choices is not None and value not in spec.choices:
-            raise SettingsError(f"parameter {spec.name}: {value!r} is not one of "
+            raise SettingsError(f"parameter {name}: {value!r} is not one of "
                                 f"{', '.join(spec.choices)}")
         values[spec.name] = value
     return values
+
+
+def _refuse_prefixed(node: Node, prefixed: str, name: str) -> None:
+    """Refuse a value given under the old, prefixed name: ROS would silently ignore it, since no
+    node declares ``monitor.qos.depth`` any more."""
+    # rclpy keeps the command line's and parameter files' values for this node in this private
+    # dict; it has no public accessor, and without it an old name would be a silent no-op.
+    if prefixed != name and prefixed in getattr(node, "_parameter_overrides", {}):
+        section = prefixed.split(".", 1)[0]
+        raise SettingsError(
+            f"parameter {prefixed}: the node's own parameters no longer carry the node's name: "
+            f"use {name} (-p {name}:=..., or in a parameter file in the node's own entry, "
+            f"`/**/{section}:` then `ros__parameters:`; docs/config.md)")
 
 
 def _model_specs() -> tuple[ParamSpec, ...]:
@@ -223,14 +253,3 @@ def declare_model(node: Node, defaults: Mapping[str, Any]) -> ModelParams:
         return parse_model_section(unflatten(values)["model"])
     except ConfigError as exc:
         raise SettingsError(str(exc)) from None
-
-
-@dataclass
-class Section:
-    """Values of one node section, read by dotted suffix: ``sec["qos.depth"]``."""
-
-    prefix: str
-    values: dict[str, Any] = field(default_factory=dict)
-
-    def __getitem__(self, key: str) -> Any:
-        return self.values[f"{self.prefix}.{key}"]

@@ -60,7 +60,7 @@ from vehstab_ros.messages import command_from_msg, seconds_to_stamp, state_to_ms
 from vehstab_ros.qos import OVERRIDABLE_QOS, RELIABILITIES, control_loop_qos
 from vehstab_ros.runner import run_node
 from vehstab_ros.settings import (ParamSpec, SettingsError, declare, declare_model,
-                                  declare_preset)
+                                  declare_preset, ros_name)
 
 __all__ = ["SIMULATOR_SPECS", "SimulatorNode", "main"]
 
@@ -309,7 +309,7 @@ class SimulatorNode(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         for param in params:
-            if param.name == _S + "mu":
+            if param.name == ros_name(_S + "mu"):
                 mu = float(param.value) or self.model.road.mu
                 try:
                     manoeuvre = self._build_manoeuvre(mu)

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import yaml
 
 from ..errors import ConfigError, InputError
-from ..model.params import ModelParams, Preset, load_preset
+from ..model.params import NODE_SECTIONS, ModelParams, Preset, load_preset
 from .estimator import EstimatorSettings
 
 __all__ = ["write_preset", "estimator_settings", "ZERO_ALLOWED"]
@@ -33,12 +33,14 @@ def write_preset(path: str | Path, params: ModelParams, name: str, template: Pre
     """Write the preset to ``path`` and return it as loaded back; ``header`` lines become
     comments at the top (provenance)."""
     path = Path(path)
-    body: dict[str, Any] = {"preset": name, "model": params.to_dict()}
-    body.update({k: v for k, v in template.nodes.items() if k not in ("preset", "estimator")})
+    doc: dict[str, Any] = {"/**": {"ros__parameters": {"preset": name,
+                                                        "model": params.to_dict()}}}
+    nodes = {k: dict(v) for k, v in template.nodes.items() if k in NODE_SECTIONS}
     # the template's node settings of the estimator stay; the filter's values are the new ones
-    body["estimator"] = {**dict(template.nodes.get("estimator", {}) or {}), **estimator.to_dict()}
+    nodes["estimator"] = {**nodes.get("estimator", {}), **estimator.to_dict()}
+    doc.update({f"/**/{node}": {"ros__parameters": body} for node, body in nodes.items()})
     text = "".join(f"# {line}\n" for line in header)
-    text += yaml.safe_dump({"/**": {"ros__parameters": body}}, sort_keys=False)
+    text += yaml.safe_dump(doc, sort_keys=False)
     try:
         path.write_text(text)
     except OSError as exc:

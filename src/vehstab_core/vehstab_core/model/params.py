@@ -1,13 +1,18 @@
 """Model parameters (vehicle, tyres, road) as frozen dataclasses, loaded from the YAML presets.
 
-A preset file is in ROS 2 parameter-file form::
+A preset file is in ROS 2 parameter-file form: the values every node shares in the ``/**``
+entry, and each node's own settings in an entry of its own (:data:`NODE_SECTIONS`), without the
+node's name inside the parameter names::
 
     /**:
       ros__parameters:
+        preset: vehicle
         model:        {vehicle: {...}, tyre_front: {...}, tyre_rear: {...}, road: {...},
                        region: {...}}  # region: optional, the precomputed table's extent
-        simulator:    {...}   # node settings: ignored here, never part of the hash
-        monitor:      {...}
+    /**/simulator:                      # node settings: never part of the hash
+      ros__parameters: {...}
+    /**/monitor:
+      ros__parameters: {...}
 
 The preset's name is the ``preset:`` key if the file has one, else the file name without
 ``.yaml``; a key that differs from the file name is used, with a :class:`PresetNameWarning`
@@ -46,6 +51,9 @@ __all__ = [
     "model_hash",
     "preset_dir",
     "flatten_section",
+    "NODE_SECTIONS",
+    "ParameterFile",
+    "read_parameter_file",
 ]
 
 G = 9.80665  # standard gravity [m/s^2]
@@ -158,6 +166,8 @@ class Preset:
     model: ModelParams
     hash: str
     nodes: Mapping[str, Any]
+    """The node settings: node name -> its entry's parameters (``/**/monitor`` -> ``monitor``),
+    and the shared entry's keys other than ``model`` (``preset``)."""
 
 
 _SECTIONS: dict[str, type] = {
@@ -277,19 +287,53 @@ def model_hash(model: ModelParams) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
-def _ros_parameters(doc: Any, path: str) -> Mapping[str, Any]:
+NODE_SECTIONS = ("simulator", "monitor", "estimator", "recorder", "rerun_bridge", "bringup")
+"""The nodes whose own settings a preset file may hold, each in its entry ``/**/<node>``."""
+
+
+@dataclass(frozen=True)
+class ParameterFile:
+    """The entries of a ROS parameter file: what all nodes share, and per node its own."""
+
+    shared: Mapping[str, Any]
+    """``ros__parameters`` of the wildcard entries (``/**``, ``/*``), merged in file order."""
+    nodes: Mapping[str, Mapping[str, Any]]
+    """Node name (the last component of an entry's key, ``/**/monitor`` -> ``monitor``) ->
+    that entry's ``ros__parameters`` (entries of the same name merged in file order)."""
+
+
+def _entry_node(key: Any) -> str | None:
+    """The node an entry key names, None for a wildcard (all nodes)."""
+    last = str(key).rstrip("/").rsplit("/", 1)[-1]
+    return None if last in ("", "*", "**") else last
+
+
+def read_parameter_file(doc: Any, path: str) -> ParameterFile:
+    """Split a parsed ROS parameter file into its shared and per-node entries; raises
+    :class:`ConfigError` for a malformed file or a node section in the shared entry (the
+    layout before node entries: ``/**: ros__parameters: monitor: {...}``)."""
     if not isinstance(doc, Mapping) or not doc:
         raise ConfigError(f"{path}: expected a ROS parameter file (`/**: ros__parameters: ...`)")
-    # Accept the wildcard node name or one named node; merge if several carry model sections.
-    merged: dict[str, Any] = {}
-    for node, body in doc.items():
+    shared: dict[str, Any] = {}
+    nodes: dict[str, dict[str, Any]] = {}
+    for key, body in doc.items():
         if not isinstance(body, Mapping) or "ros__parameters" not in body:
-            raise ConfigError(f"{path}: node entry {node!r} has no ros__parameters")
+            raise ConfigError(f"{path}: node entry {key!r} has no ros__parameters")
         params = body["ros__parameters"]
         if not isinstance(params, Mapping):
-            raise ConfigError(f"{path}: {node}.ros__parameters must be a mapping")
-        merged.update(params)
-    return merged
+            raise ConfigError(f"{path}: {key}.ros__parameters must be a mapping")
+        node = _entry_node(key)
+        if node is None:
+            shared.update(params)
+        else:
+            nodes.setdefault(node, {}).update(params)
+    old = [k for k in NODE_SECTIONS if isinstance(shared.get(k), Mapping)]
+    if old:
+        raise ConfigError(
+            f"{path}: `{old[0]}:` under the shared entry is the old layout of node settings; "
+            f"each node's settings now go in an entry of their own, without the node's name "
+            f"in the parameter names: `/**/{old[0]}:` with `ros__parameters:` (docs/config.md)")
+    return ParameterFile(shared=shared, nodes=nodes)
 
 
 def flatten_section(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -316,14 +360,16 @@ def load_preset(path: str | Path) -> Preset:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    params = _ros_parameters(doc, str(path))
+    entries = read_parameter_file(doc, str(path))
+    params = entries.shared
     if "model" not in params:
-        raise ConfigError(f"{path}: no `model` section under ros__parameters")
+        raise ConfigError(f"{path}: no `model` section in the shared entry (`/**: "
+                          "ros__parameters: model: ...`)")
     try:
         model = parse_model_section(params["model"])
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
-    nodes = {k: v for k, v in params.items() if k != "model"}
+    nodes = {**{k: v for k, v in params.items() if k != "model"}, **entries.nodes}
     return Preset(name=_preset_name(params, path), path=path, model=model,
                   hash=model_hash(model), nodes=nodes)
 
