@@ -63,6 +63,9 @@ def _child(region_path: str, n: int, clock: str) -> None:
           "AssessOptions": AssessOptions}  # each checkout's own defaults
     exec(compile(ast.Module(defs, []), "bench/region.py", "exec"), ns)
     region = load_region(region_path)
+    preload = getattr(region, "preload_basins", None)
+    if preload is not None:  # what the monitor does at start-up (and bench/region.py)
+        preload()
     inputs = ns["_inputs"](region, n, np.random.default_rng(0))
     out = {}
     for tag, reg in (("", region), ("_no_basin", ns["_without_basins"](region))):

@@ -39,6 +39,7 @@ import math
 from bisect import bisect_right
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from operator import itemgetter
 
 from ..model.single_track import _MATH, _jet, tyre_peak_force
 from ..model.reduction import linearisation_scalar, reduced_jet_scalar, reduced_point_scalar
@@ -183,6 +184,27 @@ class Assessment:
         return d
 
 
+_FIELD_DEFAULTS = {k: f.default for k, f in Assessment.__dataclass_fields__.items()
+                   if k not in ("level", "reason")}
+
+
+def _assessment(level: Level, reason: str, fields: dict) -> Assessment:
+    """``Assessment(level, reason, **fields)`` for the hot path, without the frozen dataclass's
+    ``__init__``: that sets each of the 27 fields through ``object.__setattr__`` and binds 25
+    keywords, 6 us of an assessment's ~100 (2 us this way). The same object: every field set
+    (the defaults, then ``fields``), nothing validated in either."""
+    a = _new(Assessment)
+    d = a.__dict__
+    d.update(_FIELD_DEFAULTS)
+    d.update(fields)
+    d["level"] = level
+    d["reason"] = reason
+    return a
+
+
+_new = object.__new__
+
+
 def _invalid(reason: str) -> Assessment:
     return Assessment(Level.INVALID, reason)
 
@@ -293,26 +315,6 @@ def _worse(a: Assessment, b: Assessment) -> bool:
         b.basin_distance if math.isfinite(b.basin_distance) else INF)
 
 
-def _segment_end(vals: list, seg_value: float, piece: int) -> float:
-    if piece >= 0:
-        val = vals[piece]
-        if val is not None:
-            return val
-    return seg_value
-
-
-def _edge(vals: list, seg, low: bool, edge: float) -> tuple[float, int] | None:
-    """Where the curve bounding a segment end does not reach ``at``: the table edge, NONE.
-
-    The curves end only at the edges of the table (they are continued until they leave it), so a
-    bound that exists on the nearest line but not at ``at`` has left through the edge.
-    """
-    piece = seg.piece_low if low else seg.piece_high
-    if piece < 0 or vals[piece] is not None:
-        return None
-    return edge, 0
-
-
 def _segment_ends(pieces, vals: list, seg, x: float, edges: tuple[float, float]
                   ) -> tuple[float, float, int, int]:
     """(low, high, type_low, type_high) of a segment of the nearest line, evaluated at ``at``
@@ -323,16 +325,18 @@ def _segment_ends(pieces, vals: list, seg, x: float, edges: tuple[float, float]
     leaving the table between two lines), that crossing cuts the segment: the nearest crossings
     below and above ``x`` win.
     """
-    lo = _segment_end(vals, seg.low, seg.piece_low)
-    hi = _segment_end(vals, seg.high, seg.piece_high)
-    t_lo, t_hi = seg.type_low, seg.type_high
+    # An end tied to a curve piece takes the piece's value at ``x``; where the piece does not
+    # reach ``x`` it has left through the table edge (the curves end only at the edges: they
+    # are continued until they leave it), so the end is that edge, NONE.
     e_lo, e_hi = edges
-    out = _edge(vals, seg, True, e_lo)
-    if out is not None:
-        lo, t_lo = out
-    out = _edge(vals, seg, False, e_hi)
-    if out is not None:
-        hi, t_hi = out
+    p_lo, p_hi = seg.piece_low, seg.piece_high
+    lo, hi, t_lo, t_hi = seg.low, seg.high, seg.type_low, seg.type_high
+    if p_lo >= 0:
+        val = vals[p_lo]
+        lo, t_lo = (e_lo, 0) if val is None else (val, t_lo)
+    if p_hi >= 0:
+        val = vals[p_hi]
+        hi, t_hi = (e_hi, 0) if val is None else (val, t_hi)
     # A crossing beyond the table (the curves are traced a little past it) is no boundary
     # within the table.
     if lo <= e_lo:
@@ -341,7 +345,7 @@ def _segment_ends(pieces, vals: list, seg, x: float, edges: tuple[float, float]
         hi, t_hi = e_hi, 0
     if lo < x < hi:
         for i, val in enumerate(vals):
-            if i == seg.piece_low or i == seg.piece_high:
+            if i == p_lo or i == p_hi:
                 continue
             if val is None or not lo < val < hi:
                 continue
@@ -471,10 +475,14 @@ def not_applicable_reason(g, d: float, v: float, v_eff: float) -> str | None:
     return None
 
 
-def _row_segments(region: Region, d: float, v_eff: float) -> list[_SegmentAt]:
-    """The steering structure at this speed: the nearest row's segments, ends from the curves."""
+def _row_segments(region: Region, d: float, v_eff: float, nearest: int | None = None
+                  ) -> list[_SegmentAt]:
+    """The steering structure at this speed: the nearest row's segments (``nearest``: its index
+    if known), ends from the curves."""
     g = region.grid
-    row = region.rows.lines[region.rows.nearest(v_eff, log=True)]
+    if nearest is None:
+        nearest = region.rows.nearest(v_eff, log=True)
+    row = region.rows.lines[nearest]
     segs = []
     vals = region.vpieces.values_at(v_eff)
     for s in row:
@@ -627,14 +635,14 @@ def _classify(region: Region, opt: AssessOptions, d: float, common: dict, grip: 
                        bdist, bdepth, abs(d), grip)
     common["limit_kind"] = limit_kind(bool(f.outside), grip.kind, steer_ref)
     if f.outside:
-        return Assessment(Level.UNSTABLE, outside_reason(bdist), **common)
+        return _assessment(Level.UNSTABLE, outside_reason(bdist), common)
     if f.subcritical:
-        return Assessment(Level.SUBCRITICAL, REASON_SUBCRITICAL + note, **common)
+        return _assessment(Level.SUBCRITICAL, REASON_SUBCRITICAL + note, common)
     if f.low_steering or f.low_speed or f.low_basin or f.low_grip:
-        return Assessment(Level.LOW_MARGIN, low_margin_reason(
+        return _assessment(Level.LOW_MARGIN, low_margin_reason(
             f.low_steering, f.low_speed, f.low_basin, steer_margin, steer_ref, speed_margin,
-            bdist, bdepth, note, bool(f.low_grip), abs(d), grip), **common)
-    return Assessment(Level.STABLE, REASON_STABLE + note, **common)
+            bdist, bdepth, note, bool(f.low_grip), abs(d), grip), common)
+    return _assessment(Level.STABLE, REASON_STABLE + note, common)
 
 
 def limit_kind(outside: bool, row_kind: int, steer_ref: float) -> LimitKind:
@@ -648,10 +656,13 @@ def limit_kind(outside: bool, row_kind: int, steer_ref: float) -> LimitKind:
     return LimitKind.SPIN if steer_ref < INF else LimitKind.NONE
 
 
-def grip_state(region: Region, v_eff: float, v: float, r: float, mu_scale: float) -> GripState:
+def grip_state(region: Region, v_eff: float, v: float, r: float, mu_scale: float,
+               nearest: int | None = None) -> GripState:
     """The grip margin at V_eff [m/s] of a state with V_x [m/s], yaw rate r [rad/s] on a road
-    with mu / mu_ref = ``mu_scale``."""
-    ay, peak, kind, axle = region.grip.at(v_eff, region.rows.nearest(v_eff, log=True))
+    with mu / mu_ref = ``mu_scale``; ``nearest``: the nearest row's index if known."""
+    if nearest is None:
+        nearest = region.rows.nearest(v_eff, log=True)
+    ay, peak, kind, axle = region.grip.at(v_eff, nearest)
     limit = ay * mu_scale
     return GripState(limit, limit - abs(v * r), peak, kind, axle)
 
@@ -667,16 +678,14 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
     if outside is not None:
         return outside
     kappa = veh.wheelbase * r / v  # scaled yaw rate, invariant under the friction scaling
-    segs = _row_segments(region, d, v_eff)
+    row = region.rows.nearest(v_eff, log=True)
+    segs = _row_segments(region, d, v_eff, row)
     eq = _nearest_equilibrium(region, segs, d, v_eff, beta, kappa)
     if eq is None:
-        out = _no_equilibrium(region, d, v_eff, segs, uf, ur, mu,
-                              grip_state(region, v_eff, v, r, mu / p.road.mu_ref))
-        if not _predicting(opt):
-            return out
-        # replace() only on this path: on the hot path of a stable state it would cost ~5 %.
-        return replace(out, time_to_loss_s=_past_boundary_time_to_loss(
-            region, segs, d, v_eff, beta, r / root) / root)
+        ttl = _past_boundary_time_to_loss(region, segs, d, v_eff, beta, r / root) / root \
+            if _predicting(opt) else NAN
+        return _no_equilibrium(region, d, v_eff, segs, uf, ur, mu,
+                               grip_state(region, v_eff, v, r, mu / p.road.mu_ref, row), ttl)
     t_left_lo, t_left_hi = eq.ends.type_low, eq.ends.type_high
     left = eq.ends.high if t_left_hi else INF
     right = eq.ends.low if t_left_lo else -INF
@@ -696,7 +705,7 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
     ev_re, ev_im = _eigenvalues(eq.trace, eq.det, root)
     ttl = _basin_time_to_loss(region, opt, in_basin, in_band, d, v_eff, beta, r / root,
                               (eq.sideslip_angle, eq.yaw_rate_ref)) / root
-    grip = grip_state(region, v_eff, v, r, mu / p.road.mu_ref)
+    grip = grip_state(region, v_eff, v, r, mu / p.road.mu_ref, row)
     common = dict(
         boundary_type_left=t_left_hi, boundary_type_right=t_left_lo,
         boundary_type_lower=t_lo, boundary_type_upper=t_hi,
@@ -790,12 +799,14 @@ def _fold_time(region: Region, piece: int, d: float, v_eff: float, beta: float,
 
 
 def _no_equilibrium(region: Region, d: float, v_eff: float, segs: list[_SegmentAt],
-                    uf: float, ur: float, mu: float, grip: GripState) -> Assessment:
+                    uf: float, ur: float, mu: float, grip: GripState, time_to_loss: float
+                    ) -> Assessment:
     """UNSTABLE without a stable equilibrium at the inputs: the critical angles are where
     stability is regained; past a fold or Hopf point the limit is a spin."""
     extra = dict(front_utilisation=uf, rear_utilisation=ur, mu_used=mu,
                  lateral_acceleration_margin=grip.margin, saturating_axle=Axle(grip.axle),
-                 in_basin=False, in_subcritical_region=_in_band(region, abs(d), v_eff))
+                 in_basin=False, in_subcritical_region=_in_band(region, abs(d), v_eff),
+                 time_to_loss_s=time_to_loss)
     holding = [z for z in segs if z.low < d < z.high]
     if holding:
         # A segment of the nearest row nominally holds delta, but its equilibrium is not stable
@@ -806,19 +817,19 @@ def _no_equilibrium(region: Region, d: float, v_eff: float, segs: list[_SegmentA
         margin = -min(d - lo, hi - d)
         left = left if tl else INF
         right = right if tr else -INF
-        return Assessment(Level.UNSTABLE, REASON_EDGE_OF_SEGMENT, boundary_type_left=tl,
-                          boundary_type_right=tr, critical_steering_angle_left=left,
-                          critical_steering_angle_right=right, steering_margin=margin,
-                          limit_kind=_spin_if(tl, tr), **extra)
+        return _assessment(Level.UNSTABLE, REASON_EDGE_OF_SEGMENT, dict(
+            boundary_type_left=tl, boundary_type_right=tr, critical_steering_angle_left=left,
+            critical_steering_angle_right=right, steering_margin=margin,
+            limit_kind=_spin_if(tl, tr), **extra))
     above = [(z.low, z.type_low) for z in segs if z.low >= d]
     below = [(z.high, z.type_high) for z in segs if z.high <= d]
     left, tl = min(above) if above else (INF, 0)
     right, tr = max(below) if below else (-INF, 0)
     margin = -min(left - d, d - right)
-    return Assessment(Level.UNSTABLE, REASON_NO_EQUILIBRIUM, boundary_type_left=tl,
-                      boundary_type_right=tr, critical_steering_angle_left=left,
-                      critical_steering_angle_right=right, steering_margin=margin,
-                      limit_kind=_spin_if(tl, tr), **extra)
+    return _assessment(Level.UNSTABLE, REASON_NO_EQUILIBRIUM, dict(
+        boundary_type_left=tl, boundary_type_right=tr, critical_steering_angle_left=left,
+        critical_steering_angle_right=right, steering_margin=margin,
+        limit_kind=_spin_if(tl, tr), **extra))
 
 
 def _spin_if(type_left: int, type_right: int) -> LimitKind:
@@ -868,15 +879,14 @@ def _node_shape(region: Region, node: int, b_eq: float, k_eq: float):
     """(index of the shape, its equilibrium (beta*, psi*)) at a node matching (b_eq, k_eq), or
     None."""
     table = region.basins
-    best = None
-    for i in table.shapes_at(node):
-        cb, ck = table.eq[i]
+    best, best_e = -1, 0.0
+    for i, cb, ck in table.candidates[node]:
         e = math.hypot(cb - b_eq, ck - k_eq)
-        if best is None or e < best[0]:
-            best = (e, i)
-    if best is None or best[0] > 0.05 or not table.ok[best[1]]:
+        if best < 0 or e < best_e:
+            best, best_e = i, e
+    if best < 0 or best_e > 0.05 or not table.ok[best]:
         return None
-    return best[1], table.eq[best[1]]
+    return best, table.eq[best]
 
 
 def _saddle_distance(region: Region, d: float, v_eff: float, b_eq: float, k_eq: float) -> float:
@@ -947,28 +957,17 @@ def _basin(region: Region, d: float, v_eff: float, beta: float, r: float, v: flo
                 corners.append((far, found[0], found[1]))
     if not corners:
         return False, 0.0, NAN  # no node has this equilibrium: within a cell of a bifurcation
-    corners.sort(key=lambda c: c[0])
+    corners.sort(key=itemgetter(0))
     bound = _saddle_distance(region, d, v_eff, b_eq, k_eq) if missing else INF
     if missing and math.isinf(bound):
         return False, 0.0, NAN  # a node lost it, and no saddle explains why: at the edge
-    inside = True
-    dist = depth = NAN
     ka = compiled_basins(region)  # the compiled star-polygon kernels, or None: the shapes' own
-    for rank, (_, s, (cb, ck)) in enumerate(corners):
-        shape = None if ka else region.basins.shape(s)
-        if rank == 0 or missing:  # the other corners need it only to shrink towards a saddle
-            node_depth = ka.depth_one(s, to_r, v) if ka else shape.signed_distance(
-                cb, ck * to_r, v)
-        k = max(1.0, node_depth / bound) if missing and node_depth > 0 else 1.0
-        sb, sr = cb + k * offset_b, (ck + k * offset_k) * to_r
-        if rank == 0:
-            dist = (ka.distance_one(s, sb, sr, v) if ka else shape.signed_distance(sb, sr, v)
-                    ) / k
-            depth = node_depth / k
-            if dist < 0:
-                inside = False
-        elif not (ka.contains_one(s, sb, sr, v) if ka else shape.contains(sb, sr, v)):
-            inside = False
+    if ka is not None:
+        inside, dist, depth = ka.corners_one([c[1] for c in corners], to_r, v, offset_b,
+                                             offset_k, bound, missing)
+    else:
+        inside, dist, depth = _corner_shapes(region, corners, to_r, v, offset_b, offset_k,
+                                             bound, missing)
     margin = min(margin, 0.5 * depth) if depth > 0 else margin
     dist -= margin
     depth -= margin
@@ -976,6 +975,29 @@ def _basin(region: Region, d: float, v_eff: float, beta: float, r: float, v: flo
         inside = False
     elif not inside:
         dist = 0.0
+    return inside, dist, depth
+
+
+def _corner_shapes(region: Region, corners: list, to_r: float, v: float, offset_b: float,
+                   offset_k: float, bound: float, missing: bool) -> tuple[bool, float, float]:
+    """:func:`_basin`'s rule over the matching nodes (``corners``: (closeness, shape, node
+    equilibrium), nearest first) by the shapes' own methods: (inside, distance, depth) before
+    the edge margin. ``BasinArrays.corners_one`` (region/kernels.py) is its compiled form."""
+    inside = True
+    dist = depth = NAN
+    for rank, (_, s, (cb, ck)) in enumerate(corners):
+        shape = region.basins.shape(s)
+        if rank == 0 or missing:  # the other corners need it only to shrink towards a saddle
+            node_depth = shape.signed_distance(cb, ck * to_r, v)
+        k = max(1.0, node_depth / bound) if missing and node_depth > 0 else 1.0
+        sb, sr = cb + k * offset_b, (ck + k * offset_k) * to_r
+        if rank == 0:
+            dist = shape.signed_distance(sb, sr, v) / k
+            depth = node_depth / k
+            if dist < 0:
+                inside = False
+        elif not shape.contains(sb, sr, v):
+            inside = False
     return inside, dist, depth
 
 

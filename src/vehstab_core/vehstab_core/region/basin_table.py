@@ -29,6 +29,11 @@ class BasinTable:
         self.wheelbase = wheelbase
         self.box = box
         self._cache: dict[int, BasinShape] = {}
+        # Per node its shapes as (index, beta*, psi*): the scalar assessment matches four nodes'
+        # equilibria per call, and these tuples save it the index arithmetic and lookups.
+        eq, ptr = self.eq, self.node_ptr
+        self.candidates = [tuple((i, *eq[i]) for i in range(a, b))
+                           for a, b in zip(ptr[:-1], ptr[1:])]
 
     def __len__(self) -> int:
         return len(self.eq)

@@ -103,6 +103,7 @@ def _compile(numba) -> dict:
     for name in ("_star_one", "_distance_one", "_contains_one"):
         g[name] = jit(g[name])
     return {"distance_one": g["_distance_one"], "contains_one": g["_contains_one"],
+            "corners_one": jit(_corners_one),
             "stars_many": jit(_stars_many), "distance_many": jit(_distance_many),
             "contains_many": jit(_contains_many)}
 
@@ -173,6 +174,36 @@ def _contains_one(edges, frames, rays, nstars, k, box, s, b, rr, v):
     return _star_one(edges, frames, rays, nstars, k, s, b, psi, False)[1]
 
 
+def _corners_one(edges, frames, rays, nstars, k, box, eq, eq_stars, s0, s1, s2, s3, to_r, v,
+                 offset_b, offset_k, bound, missing):
+    """``assess._basin``'s loop over the matching nodes' shapes s0..s3 (nearest first, -1 for
+    none), compiled: (inside, distance, depth) before the edge margin. One call instead of one
+    per kernel and node: the dispatch of a compiled function costs about as much as its work
+    here. The same operations in the same order as ``assess._corner_shapes``."""
+    inside = True
+    dist = depth = np.nan
+    node_depth = 0.0
+    for rank in range(4):
+        s = s0 if rank == 0 else s1 if rank == 1 else s2 if rank == 2 else s3
+        if s < 0:
+            break
+        cb, ck = eq[s, 0], eq[s, 1]
+        if rank == 0 or missing:  # the other corners need it only to shrink towards a saddle
+            node_depth = _distance_one(edges, frames, rays, nstars, k, box, s, cb, ck * to_r, v,
+                                       eq_stars[s], True)
+        scale = max(1.0, node_depth / bound) if missing and node_depth > 0 else 1.0
+        sb, sr = cb + scale * offset_b, (ck + scale * offset_k) * to_r
+        if rank == 0:
+            dist = _distance_one(edges, frames, rays, nstars, k, box, s, sb, sr, v, 0.0,
+                                 False) / scale
+            depth = node_depth / scale
+            if dist < 0:
+                inside = False
+        elif not _contains_one(edges, frames, rays, nstars, k, box, s, sb, sr, v):
+            inside = False
+    return inside, dist, depth
+
+
 def _stars_many(edges, frames, rays, nstars, k, sh, b, psi):
     out = np.empty(sh.size)
     for i in range(sh.size):
@@ -216,6 +247,7 @@ class BasinArrays:
         self.nstars = np.diff(star_ptr)
         radii = np.asarray(table._radii, float)
         self.uniform = m > 0 and radii.ndim == 2 and radii.shape[1] > 0
+        self._corners = None  # (compiled corners_one, its array arguments), on first use
         if not self.uniform:
             return
         k = radii.shape[1]
@@ -262,6 +294,18 @@ class BasinArrays:
         """:meth:`distance_one` at shape ``s``'s own equilibrium (r = psi* ``to_r``)."""
         return _jit()["distance_one"](*self._args, self.box, s, self.eq[s, 0],
                                       self.eq[s, 1] * to_r, v, self.eq_stars[s], True)
+
+    def corners_one(self, shapes: list[int], to_r: float, v: float, offset_b: float,
+                    offset_k: float, bound: float, missing: bool) -> tuple[bool, float, float]:
+        """``assess._basin``'s rule over its matching nodes' ``shapes`` (nearest first, one to
+        four): (inside, signed distance, depth) before the edge margin (compiled backend only;
+        ``to_r`` = V_x / L, offsets in the scaled state, ``bound`` the saddle distance)."""
+        if self._corners is None:  # per call the lookups cost half as much as the kernel
+            self._corners = (_jit()["corners_one"], (*self._args, self.box, self.eq,
+                                                     self.eq_stars))
+        kernel, arrays = self._corners
+        s = shapes if len(shapes) == 4 else shapes + [-1] * (4 - len(shapes))
+        return kernel(*arrays, *s, to_r, v, offset_b, offset_k, bound, missing)
 
     def contains_one(self, s: int, b: float, rr: float, v: float) -> bool:
         """``BasinShape.contains`` of shape ``s`` (compiled backend only)."""

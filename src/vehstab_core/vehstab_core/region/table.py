@@ -138,6 +138,9 @@ class _Pieces:
         self.param = [param[a:b] for a, b in zip(ptr[:-1], ptr[1:])]
         self.value = [value[a:b] for a, b in zip(ptr[:-1], ptr[1:])]
         self.type = arrays[f"{prefix}_type"].tolist()
+        # (samples, values, first, last sample) per piece: values_at runs on every assessment
+        # (twice), and a loop over these with the bounds at hand costs a third of calling at().
+        self._spans = [(p, v, p[0], p[-1]) for p, v in zip(self.param, self.value)]
 
     def at(self, i: int, x: float) -> float | None:
         """The piece's value at x (linear interpolation), or None if x is outside it."""
@@ -151,7 +154,15 @@ class _Pieces:
 
     def values_at(self, x: float) -> list[float | None]:
         """:meth:`at` of every piece at x (the segment ends of a line need several of them)."""
-        return [self.at(i, x) for i in range(len(self.param))]
+        out: list[float | None] = []
+        for p, v, first, last in self._spans:  # at(), inlined: the same arithmetic
+            if not first <= x <= last:
+                out.append(None)
+                continue
+            k = min(max(bisect_right(p, x) - 1, 0), len(p) - 2)
+            w = (x - p[k]) / (p[k + 1] - p[k])
+            out.append(v[k] + w * (v[k + 1] - v[k]))
+        return out
 
 
 class _Lines:
@@ -221,6 +232,7 @@ class Region:
             self.basins = BasinTable(a, "basin", self.params.vehicle.wheelbase,
                                      (box.max_sideslip_angle, box.max_yaw_rate,
                                       float(self.header.get("basin_max_scaled_yaw_rate", 1.5))))
+            self._has_basins = len(self.basins) > 0  # read on every assessment: kept
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             where = f"{self.path}: " if self.path else ""
             raise RegionError(f"{where}corrupt region file (missing or malformed {exc})") from None
@@ -233,7 +245,7 @@ class Region:
     @property
     def has_basins(self) -> bool:
         """Whether basin shapes are stored."""
-        return len(self.basins) > 0
+        return self._has_basins
 
     def preload_basins(self) -> None:
         """Rebuild every basin shape now (~1 ms each) instead of on first use in the hot path;
