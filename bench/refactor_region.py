@@ -3,6 +3,7 @@
 
     python3 bench/refactor_region.py [--base-commit 5a07c39 | --base /path/to/checkout]
                                      [--rounds 3] [--inputs 10000] [--clock cpu|wall]
+                                     [--prediction] [--out FILE]
 
 Issue 10 asks that the refactoring keep ``bench/region.py``'s figures within 10 %, measured side
 by side in one run. The two checkouts may have different module layouts, so each measurement runs
@@ -15,7 +16,12 @@ time instead of the wall clock (``--clock cpu``: on a shared machine the wall cl
 other processes too). Reported: per checkout the median over rounds of
 p50/p99 [us], with and without the basin shapes, the ratios this / base (of the medians, and the
 median of each round's ratio), and the load average
-before and after (p99 means little on a loaded machine). The default base is the commit before the
+before and after (p99 means little on a loaded machine). Each child preloads the basin shapes as
+the monitor does at start-up (with numba installed, the scalar path then uses the compiled
+kernels). ``--prediction`` adds each checkout's cost of ``time_to_loss_s``
+(``prediction_mean_ratio``: assess with it over without it, in the same child; the issue 14
+target is <= 1.1). Issue 13's scalar-path work wrote
+bench/results/region_scalar_speed_side_by_side.json with ``--base`` its starting commit. The default base is the commit before the
 subpackage layout (5a07c39), exported with ``git archive`` into a temporary directory. About
 1.5 min at the defaults on an idle 2-core machine.
 """
@@ -49,7 +55,7 @@ class _CpuClock:
     perf_counter_ns = staticmethod(time.thread_time_ns)
 
 
-def _child(region_path: str, n: int, clock: str) -> None:
+def _child(region_path: str, n: int, clock: str, prediction: bool) -> None:
     try:  # the subpackage layout
         from vehstab_core.region.assess import AssessOptions, assess
         from vehstab_core.region.table import Region, load_region
@@ -72,14 +78,23 @@ def _child(region_path: str, n: int, clock: str) -> None:
         ts = ns["_time"](reg, inputs)
         out[f"assess_p50_us{tag}"] = float(np.percentile(ts, 50))
         out[f"assess_p99_us{tag}"] = float(np.percentile(ts, 99))
+        out[f"assess_mean_us{tag}"] = float(np.mean(ts))
+    if prediction:  # bench/region.py --prediction's figures, this checkout against itself
+        on = ns["_time"](region, inputs, AssessOptions(predict=True))
+        out.update(prediction_mean_us=float(np.mean(on)),
+                   prediction_p50_us=float(np.percentile(on, 50)),
+                   prediction_p99_us=float(np.percentile(on, 99)))
+        out.update(prediction_mean_ratio=out["prediction_mean_us"] / out["assess_mean_us"],
+                   prediction_p99_ratio=out["prediction_p99_us"] / out["assess_p99_us"])
     print(json.dumps(out))
 
 
-def _measure(src: Path, region: str, n: int, clock: str) -> dict[str, float]:
+def _measure(src: Path, region: str, n: int, clock: str, prediction: bool) -> dict[str, float]:
     env = dict(os.environ, PYTHONPATH=str(src / "src" / "vehstab_core"), PYTHONDONTWRITEBYTECODE="1")
     res = subprocess.run([sys.executable, __file__, "--child", "--region", region,
-                          "--inputs", str(n), "--clock", clock], env=env, capture_output=True,
-                         text=True, check=True)
+                          "--inputs", str(n), "--clock", clock]
+                         + (["--prediction"] if prediction else []), env=env,
+                         capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
@@ -93,12 +108,12 @@ def _export(commit: str, into: Path) -> Path:
     return into
 
 
-def _compare(base: Path, region: str, rounds: int, n: int,
-             clock: str) -> dict[str, list[dict[str, float]]]:
+def _compare(base: Path, region: str, rounds: int, n: int, clock: str,
+             prediction: bool) -> dict[str, list[dict[str, float]]]:
     runs: dict[str, list[dict[str, float]]] = {"base": [], "this": []}
     for k in range(rounds):
         for name, src in (("base", base), ("this", ROOT)):
-            runs[name].append(_measure(src, region, n, clock))
+            runs[name].append(_measure(src, region, n, clock, prediction))
             print(f"round {k + 1} {name}: {runs[name][-1]}", flush=True)
     return runs
 
@@ -114,21 +129,25 @@ def main() -> int:
     ap.add_argument("--clock", choices=["cpu", "wall"], default="cpu",
                     help="time each call by the thread's CPU time (default: a loaded machine's "
                          "other processes do not count) or by the wall clock (bench/region.py's)")
+    ap.add_argument("--prediction", action="store_true",
+                    help="also time assess with time_to_loss_s (AssessOptions(predict=True)) "
+                         "and report its cost over the same checkout's assess without it")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "refactor_region.json"))
     args = ap.parse_args()
     if args.child:
-        _child(args.region, args.inputs, args.clock)
+        _child(args.region, args.inputs, args.clock, args.prediction)
         return 0
     load_before = os.getloadavg()[0]
     if args.base is not None:
         base = str(args.base)
-        runs = _compare(args.base, args.region, args.rounds, args.inputs, args.clock)
+        runs = _compare(args.base, args.region, args.rounds, args.inputs, args.clock,
+                        args.prediction)
     else:
         base = f"{args.base_commit} (git archive)"
         with tempfile.TemporaryDirectory(prefix="vehstab-base-") as tmp:
             runs = _compare(_export(args.base_commit, Path(tmp)), args.region, args.rounds,
-                            args.inputs, args.clock)
+                            args.inputs, args.clock, args.prediction)
     keys = list(runs["base"][0])
     median = {name: {key: float(np.median([r[key] for r in rs])) for key in keys}
               for name, rs in runs.items()}
@@ -137,7 +156,8 @@ def main() -> int:
     # machine's drift between rounds, which the ratio of the medians does not.
     paired = {key: float(np.median([t[key] / b[key] for b, t in zip(runs["base"], runs["this"])]))
               for key in keys}
-    doc = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+    doc = {"bench": "bench/refactor_region.py", "argv": sys.argv[1:],
+           "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
            "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                        "load_average_1min_at_start": load_before,
                        "load_average_1min_at_end": os.getloadavg()[0]},

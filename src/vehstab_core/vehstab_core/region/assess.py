@@ -233,10 +233,12 @@ def assess(region: Region, steering_angle: float, longitudinal_speed: float,
         m = region.params.road.mu if mu is None else float(mu)
     except (TypeError, ValueError):
         return _invalid("inputs must be numbers")
-    for name, x in (("steering_angle", d), ("longitudinal_speed", v), ("sideslip_angle", b),
-                    ("yaw_rate", r)):
-        if not math.isfinite(x):
-            return _invalid(f"{name} is not finite ({x})")
+    finite = math.isfinite
+    if not (finite(d) and finite(v) and finite(b) and finite(r)):  # which one, only then
+        for name, x in (("steering_angle", d), ("longitudinal_speed", v),
+                        ("sideslip_angle", b), ("yaw_rate", r)):
+            if not finite(x):
+                return _invalid(f"{name} is not finite ({x})")
     if not math.isfinite(sigma) or sigma < 0:
         return _invalid(f"sideslip_angle_stddev must be finite and >= 0 ({sigma})")
     if v <= 0:
