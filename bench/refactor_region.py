@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import ast
 import datetime as dt
+import importlib
 import json
 import math
 import os
@@ -89,6 +90,77 @@ def _child(region_path: str, n: int, clock: str, prediction: bool) -> None:
     print(json.dumps(out))
 
 
+def _tree(src: Path, name: str, links: Path, clock: str) -> dict:
+    """A checkout's core imported as package ``name`` (a link to its ``vehstab_core``: the region
+    and model layers import relatively, so two checkouts load side by side in one process),
+    with bench/region.py's helpers bound to it."""
+    link = links / name
+    link.symlink_to(src / "src" / "vehstab_core" / "vehstab_core", target_is_directory=True)
+    if str(links) not in sys.path:
+        sys.path.insert(0, str(links))
+    assess_mod = importlib.import_module(f"{name}.region.assess")
+    table = importlib.import_module(f"{name}.region.table")
+    tree = ast.parse((ROOT / "bench" / "region.py").read_text())
+    defs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name in _HELPERS]
+    ns = {"np": np, "math": math, "time": _CpuClock if clock == "cpu" else time,
+          "assess": assess_mod.assess, "Region": table.Region,
+          "AssessOptions": assess_mod.AssessOptions}
+    exec(compile(ast.Module(defs, []), "bench/region.py", "exec"), ns)
+    ns["load_region"] = table.load_region
+    return ns
+
+
+def _interleaved(base: Path, region_path: str, n: int, clock: str, prediction: bool,
+                 links: Path) -> dict:
+    """Both checkouts in this process, every input timed with one right after the other (the
+    order flipped each input): on a loaded machine the pair sees the same load, which
+    alternating processes do not. Percentiles per checkout and their ratios, and the median of
+    the per-input ratios."""
+    trees = {"base": _tree(base, "vehstab_core_base", links, clock),
+             "this": _tree(ROOT, "vehstab_core_this", links, clock)}
+    regions = {}
+    for name, ns in trees.items():
+        reg = ns["load_region"](region_path)
+        reg.preload_basins()
+        regions[name] = {"": reg, "_no_basin": ns["_without_basins"](reg)}
+    inputs = trees["this"]["_inputs"](regions["this"][""], n, np.random.default_rng(0))
+    cases = [("", "", False), ("_no_basin", "_no_basin", False)]
+    if prediction:
+        cases.append(("_prediction", "", True))
+    tick = time.thread_time_ns if clock == "cpu" else time.perf_counter_ns
+    out: dict = {"base": {}, "this": {}, "ratio_this_over_base": {}, "median_paired_ratio": {}}
+    for tag, which, predict in cases:
+        calls = {name: (ns["assess"], regions[name][which], ns["AssessOptions"](predict=predict))
+                 for name, ns in trees.items()}
+        for f, reg, opt in calls.values():
+            for x in inputs[:500]:  # warm-up
+                f(reg, *x, options=opt)
+        ts = {name: np.empty(len(inputs)) for name in calls}
+        for i, x in enumerate(inputs):
+            for name in (("base", "this") if i % 2 else ("this", "base")):
+                f, reg, opt = calls[name]
+                t0 = tick()
+                f(reg, *x, options=opt)
+                ts[name][i] = (tick() - t0) / 1e3
+        done = []
+        for stat, fn in (("p50", lambda t: np.percentile(t, 50)),
+                         ("p99", lambda t: np.percentile(t, 99)), ("mean", np.mean)):
+            key = f"assess_{stat}_us{tag}"
+            for name in calls:
+                out[name][key] = float(fn(ts[name]))
+            out["ratio_this_over_base"][key] = out["this"][key] / out["base"][key]
+            done.append(f"{stat} {out['ratio_this_over_base'][key]:.3f}")
+        out["median_paired_ratio"][f"assess_us{tag}"] = float(np.median(ts["this"] / ts["base"]))
+        print(f"this / base{tag or ''}: " + ", ".join(done), flush=True)
+    if prediction:
+        for name in trees:
+            f = out[name]
+            f["prediction_mean_ratio"] = f["assess_mean_us_prediction"] / f["assess_mean_us"]
+            f["prediction_p50_ratio"] = f["assess_p50_us_prediction"] / f["assess_p50_us"]
+            f["prediction_p99_ratio"] = f["assess_p99_us_prediction"] / f["assess_p99_us"]
+    return out
+
+
 def _measure(src: Path, region: str, n: int, clock: str, prediction: bool) -> dict[str, float]:
     env = dict(os.environ, PYTHONPATH=str(src / "src" / "vehstab_core"), PYTHONDONTWRITEBYTECODE="1")
     res = subprocess.run([sys.executable, __file__, "--child", "--region", region,
@@ -118,6 +190,33 @@ def _compare(base: Path, region: str, rounds: int, n: int, clock: str,
     return runs
 
 
+def _write_interleaved(args, load_before: float) -> int:
+    with tempfile.TemporaryDirectory(prefix="vehstab-base-") as tmp:
+        if args.base is None:
+            (Path(tmp) / "base").mkdir()
+        base = args.base or _export(args.base_commit, Path(tmp) / "base")
+        links = Path(tmp) / "links"
+        links.mkdir()
+        figures = _interleaved(Path(base).resolve(), args.region, args.inputs, args.clock,
+                               args.prediction, links)
+    doc = {"bench": "bench/refactor_region.py --interleave", "argv": sys.argv[1:],
+           "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+           "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
+                       "load_average_1min_at_start": load_before,
+                       "load_average_1min_at_end": os.getloadavg()[0]},
+           "base": str(args.base) if args.base else f"{args.base_commit} (git archive)",
+           "this": str(ROOT), "region": args.region, "inputs": args.inputs,
+           "clock": args.clock, **figures}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(doc, indent=2) + "\n")
+    for key, r in figures["ratio_this_over_base"].items():
+        print(f"{key:30s} base {figures['base'][key]:8.1f}  this {figures['this'][key]:8.1f}  "
+              f"ratio {r:.3f}")
+    print(f"load average (1 min) {load_before:.1f} at start, "
+          f"{doc['machine']['load_average_1min_at_end']:.1f} at end; wrote {args.out}")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--base", type=Path, help="another checkout (its repository root); "
@@ -132,6 +231,10 @@ def main() -> int:
     ap.add_argument("--prediction", action="store_true",
                     help="also time assess with time_to_loss_s (AssessOptions(predict=True)) "
                          "and report its cost over the same checkout's assess without it")
+    ap.add_argument("--interleave", action="store_true",
+                    help="both checkouts in one process, each input timed by one and then the "
+                         "other (for a loaded machine; the core's region and model layers must "
+                         "import relatively, as they do since the subpackage layout)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "refactor_region.json"))
     args = ap.parse_args()
@@ -139,6 +242,8 @@ def main() -> int:
         _child(args.region, args.inputs, args.clock, args.prediction)
         return 0
     load_before = os.getloadavg()[0]
+    if args.interleave:
+        return _write_interleaved(args, load_before)
     if args.base is not None:
         base = str(args.base)
         runs = _compare(args.base, args.region, args.rounds, args.inputs, args.clock,
