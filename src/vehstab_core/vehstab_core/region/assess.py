@@ -203,6 +203,14 @@ def _assessment(level: Level, reason: str, fields: dict) -> Assessment:
 
 
 _new = object.__new__
+_AXLES = {int(a): a for a in Axle}
+
+
+def _axle(value: int) -> Axle:
+    """``Axle(value)`` by a lookup (an enum's call costs a microsecond; an unknown value still
+    raises as the call does)."""
+    a = _AXLES.get(value)
+    return Axle(value) if a is None else a
 
 
 def _invalid(reason: str) -> Assessment:
@@ -718,7 +726,7 @@ def _assess_one(region: Region, d: float, v: float, beta: float, r: float, mu: f
         equilibrium_sideslip_angle=eq.sideslip_angle, equilibrium_yaw_rate=eq.yaw_rate_ref * root,
         eigenvalues_real=ev_re, eigenvalues_imag=ev_im,
         front_utilisation=uf, rear_utilisation=ur, mu_used=mu, time_to_loss_s=ttl,
-        lateral_acceleration_margin=grip.margin, saturating_axle=Axle(grip.axle))
+        lateral_acceleration_margin=grip.margin, saturating_axle=_axle(grip.axle))
     return _classify(region, opt, d, common, grip)
 
 
@@ -806,7 +814,7 @@ def _no_equilibrium(region: Region, d: float, v_eff: float, segs: list[_SegmentA
     """UNSTABLE without a stable equilibrium at the inputs: the critical angles are where
     stability is regained; past a fold or Hopf point the limit is a spin."""
     extra = dict(front_utilisation=uf, rear_utilisation=ur, mu_used=mu,
-                 lateral_acceleration_margin=grip.margin, saturating_axle=Axle(grip.axle),
+                 lateral_acceleration_margin=grip.margin, saturating_axle=_axle(grip.axle),
                  in_basin=False, in_subcritical_region=_in_band(region, abs(d), v_eff),
                  time_to_loss_s=time_to_loss)
     holding = [z for z in segs if z.low < d < z.high]
