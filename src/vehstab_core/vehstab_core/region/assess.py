@@ -186,6 +186,7 @@ class Assessment:
 
 _FIELD_DEFAULTS = {k: f.default for k, f in Assessment.__dataclass_fields__.items()
                    if k not in ("level", "reason")}
+_new = object.__new__
 
 
 def _assessment(level: Level, reason: str, fields: dict) -> Assessment:
@@ -202,7 +203,6 @@ def _assessment(level: Level, reason: str, fields: dict) -> Assessment:
     return a
 
 
-_new = object.__new__
 _AXLES = {int(a): a for a in Axle}
 
 

@@ -14,8 +14,9 @@ Two backends compute them:
   the edges), when the optional extra ``vehstab_core[fast]`` (numba) is installed. The compiled
   code is cached on disk (``cache=True``: the first use on a machine compiles for a few seconds,
   later processes load it in well under a second). The scalar :func:`~vehstab_core.region.assess`
-  calls the compiled per-shape kernels too (:meth:`BasinArrays.distance_one`,
-  :meth:`BasinArrays.contains_one`); without numba it keeps the shapes' own scalar methods.
+  calls the compiled per-shape kernels too (those of :meth:`BasinArrays.distance_one` and
+  :meth:`BasinArrays.contains_one`), for its four basin nodes in one call
+  (:meth:`BasinArrays.corners_one`); without numba it keeps the shapes' own scalar methods.
 
 ``VEHSTAB_KERNELS=numpy`` in the environment (read on first use) or :func:`use_backend` forces
 the numpy backend; a test runs the same inputs through both and requires equality to 1e-12 and
