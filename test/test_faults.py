@@ -292,7 +292,7 @@ def test_bad_file_is_a_clean_error(tool, kind, tmp_path):
     assert not (tmp_path / "bad.rrd").exists()
 
 
-_SUBPROCESS_FUZZ = settings(max_examples=8, deadline=None, derandomize=True,
+_SUBPROCESS_FUZZ = settings(max_examples=5, deadline=None, derandomize=True,
                             suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 

@@ -182,8 +182,10 @@ def test_pip_only_requirements_match_the_lock():
 
 
 def test_a_run_that_collects_no_test_fails():
-    """The README test command fails (pytest exit code 5) when it collects nothing."""
-    result = subprocess.run([str(ROOT / "scripts/test.sh"), "-k", "no_test_has_this_name"],
+    """The README test command fails (pytest exit code 5) when it collects nothing (one small
+    module given, so that the check does not import the whole suite)."""
+    result = subprocess.run([str(ROOT / "scripts/test.sh"), "src/vehstab_core/test/test_model.py",
+                             "-k", "no_test_has_this_name"],
                             cwd=ROOT, capture_output=True, text=True, timeout=300,
                             stdin=subprocess.DEVNULL)
     assert result.returncode == 5, result.stdout + result.stderr

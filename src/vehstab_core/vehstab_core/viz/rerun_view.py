@@ -605,9 +605,9 @@ def log_to_rerun(
     opts = options if options is not None else ConversionOptions()
     if save is None and not spawn:
         raise ViewerError("nothing to do: give save=PATH and/or spawn=True")
+    data = _read_log(log_path, opts)  # a bad log fails before the seconds of importing rerun
     rr, _ = _import_rerun()
     save_path = Path(save) if save is not None else None
-    data = _read_log(log_path, opts)
     rows = _record(rr, Path(log_path).name, data, save_path, spawn, overlays, opts)
     elapsed = time.perf_counter() - started
     where = f" into {save_path}" if save_path is not None else ""
