@@ -240,7 +240,7 @@ def test_odometry_imu_and_a_joint_state_steering(probe, processes, region_path):
 ])
 def test_wrong_types_and_paths_are_refused_naming_the_parameter(changes, message):
     settings = {**profile_settings("odometry+imu"), **changes}
-    with pytest.raises(SettingsError, match=r"^parameter monitor\.inputs\." + message):
+    with pytest.raises(SettingsError, match=r"^parameter inputs\." + message):
         check_types(config_from_settings("odometry+imu", settings))
 
 
