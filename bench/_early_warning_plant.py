@@ -56,11 +56,11 @@ MU_DROP_TOLD = ("at_once", "unaware")
 """What the monitors are told after a drop: the new friction at once, or still the old one."""
 BENIGN_SEED = 5000
 """First scoring seed of the benign drives (seed = BENIGN_SEED + 100 * friction index + k)."""
-BENIGN_DRIVES = 16
-"""Benign drives: 16 x 120 s = 0.53 simulated hours. The issue asks for 3 h (90 drives); on the
-shared 2-core machine at a load of 15-18 the plant ran at about 4 min of wall time per drive
-and worker, so 3 h did not fit this session (set before any scoring, for CPU alone; 24 drives were
-first planned, then 16 when the own-model suite had to share the CPU)."""
+BENIGN_DRIVES = 100
+"""Benign drives: 100 x 120 s = 3.3 simulated hours before the invalid stretches are cut (the
+issue asks for at least 3 h). Earlier runs had 16 (0.49 h), because on the shared 2-core machine
+at a load of 15-18 the plant ran at about 4 min of wall time per drive and worker; raised on a
+quieter machine, before any scoring of the new drives (the count is no monitor setting)."""
 BENIGN_DRIVE_S = 120.0
 BENIGN_MUS = (0.6,)
 """Friction of the benign driving [-]."""
