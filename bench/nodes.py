@@ -119,6 +119,7 @@ class Monitor:
                   "-p", f"inputs.cg_offset_x:={self.rear_axle:.17g}",
                   *[a for q, topic in (("longitudinal_speed", "odom"), ("lateral_velocity", "odom"),
                                        ("yaw_rate", "imu"), ("lateral_acceleration", "imu"),
+                                       ("longitudinal_acceleration", "imu"),
                                        ("steering_angle", "steering_angle"))
                     for a in ("-p", f"inputs.{q}.topic:={self.topics[topic]}")],
                   # the friction as known as in the VehicleState runs (else 10 assessments each)
