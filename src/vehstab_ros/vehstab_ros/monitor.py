@@ -86,7 +86,7 @@ MONITOR_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(_P + "cache_directory", "", "where computed region files are cached; empty = "
               "$VEHSTAB_CACHE_DIR or ~/.cache/vehstab/regions"),
     ParamSpec(_P + "quick_region", False, "if the region must be computed, use the coarse "
-              "quick grid (seconds instead of about a minute)"),
+              "quick grid (about 30 s on 2 cores instead of 1-3 min)"),
     ParamSpec(_P + "state_reliability", "auto", "reliability of the state subscription; auto = "
               "follow the publishers (reliable if all are, else best effort)",
               choices=("auto",) + RELIABILITIES),

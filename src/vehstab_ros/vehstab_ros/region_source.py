@@ -10,7 +10,7 @@ Order, for model parameters with hash H of preset P:
    ``$VEHSTAB_CACHE_DIR``, else ``$XDG_CACHE_HOME/vehstab/regions``, else
    ``~/.cache/vehstab/regions``.
 4. Otherwise computed (``vehstab precompute``'s grid, about half a minute to two minutes on two
-   cores; the coarse ``quick`` grid takes seconds) and written to the cache atomically, so the
+   cores; the coarse ``quick`` grid about 30 s) and written to the cache atomically, so the
    next start finds it in step 3.
 """
 from __future__ import annotations
@@ -126,7 +126,7 @@ def resolve_region(model: ModelParams, preset: str, region_file: str = "",
             warn(f"cached region not usable, computing it again: {exc}")
     where = installed if installed is not None else "share/vehstab_ros/regions"
     say(f"no region file for preset {preset} (hash {wanted[:12]}) at {where}: computing it once "
-        f"({'quick grid, seconds' if quick else 'full grid, about 0.5-2 min on 2 cores'}) and "
+        f"({'quick grid, about 30 s on 2 cores' if quick else 'full grid, about 1-3 min on 2 cores'}) and "
         f"caching it in {cached}")
     region = _compute(model, preset, cached, quick, say)
     return RegionChoice(region, cached, "computed", time.perf_counter() - started)
