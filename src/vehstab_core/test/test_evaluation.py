@@ -165,7 +165,8 @@ def test_trace_levels_decision_by_hand():
 
 @pytest.fixture(scope="module")
 def quick_region(default_params):
-    grid = RegionGrid(rows=31, columns=16, basins=False)
+    # a coarse band too: the test compares two readings of the same region, not its accuracy
+    grid = RegionGrid(rows=31, columns=16, basins=False, band_speeds=8)
     return region_from_computation(precompute_region(default_params, grid, workers=1), "vehicle")
 
 
