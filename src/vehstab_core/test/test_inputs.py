@@ -342,3 +342,29 @@ def test_longitudinal_acceleration_reaches_the_estimator_at_the_cg_and_nan_is_no
     # the field is last and optional: older positional constructors keep working
     assert math.isnan(Reading(0.0, 0.0, 20.0, 0.0, 0.0, 0.0, math.nan, math.nan,
                               "").longitudinal_acceleration)
+
+
+def test_a_late_or_missing_longitudinal_acceleration_is_not_measured_not_stale():
+    """a_x is optional: an IMU topic that never carries it (or falls silent) leaves the reading
+    without a_x, said in the reason, while a late required input is still STALE."""
+    settings = profile_settings("odometry+imu")
+    settings["longitudinal_acceleration.topic"] = "/imu_ax"  # nobody publishes it
+    layer = InputLayer(config_from_settings("odometry+imu", settings), None)
+    layer.on_message("/steering_angle", NS(data=0.05), 0.0, 2.0)
+    layer.on_message("/odom", odom(2.0, vx=15.0), 0.0, 2.0)
+    out = layer.on_message("/imu", _imu(2.0), 0.0, 2.0)
+    assert isinstance(out, Reading) and math.isnan(out.longitudinal_acceleration)
+    assert "input longitudinal_acceleration (/imu_ax linear_acceleration.x) not used: late: " \
+           "none received yet" in out.reason
+    layer.on_message("/imu_ax", _imu(2.1, a_x=-1.0), 0.1, 2.1)
+    layer.on_message("/odom", odom(2.1, vx=15.0), 0.1, 2.1)
+    out = layer.on_message("/imu", _imu(2.1), 0.1, 2.1)
+    assert out.longitudinal_acceleration == pytest.approx(-1.0) and "not used" not in out.reason
+    layer.on_message("/steering_angle", NS(data=0.05), 2.0, 4.0)
+    layer.on_message("/odom", odom(4.0, vx=15.0), 2.0, 4.0)
+    out = layer.on_message("/imu", _imu(4.0), 2.0, 4.0)  # a_x silent for 1.9 s > its timeout
+    assert isinstance(out, Reading) and math.isnan(out.longitudinal_acceleration)
+    assert "not used: late: last received 1.90 s ago" in out.reason
+    out = layer.on_message("/imu", _imu(5.0), 3.0, 5.0)  # the speed is late now: STALE
+    assert out.kind is ProblemKind.STALE and "longitudinal_speed" in out.reason
+    assert "longitudinal_acceleration" not in out.reason

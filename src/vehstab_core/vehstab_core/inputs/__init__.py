@@ -10,8 +10,8 @@ from .profiles import (
     config_from_settings
 )
 from .specs import (
-    Quantity, BetaSource, InputSpec, Geometry, InputConfig, REQUIRED, STANDARD_GRAVITY,
-    PARAMETER_PREFIX
+    Quantity, BetaSource, InputSpec, Geometry, InputConfig, REQUIRED, OPTIONAL,
+    STANDARD_GRAVITY, PARAMETER_PREFIX
 )
 from .store import Sample, LateInput, LatestStore
 from .transforms import (
@@ -24,7 +24,8 @@ __all__ = [
     'NUMERIC_TYPES', 'TIME_TYPE', 'SideslipEstimator', 'Reading', 'ProblemKind', 'InputProblem',
     'InputLayer', 'stamp_seconds', 'Profile', 'PROFILES', 'PROFILE_NAMES', 'INPUT_KEYS',
     'GLOBAL_KEYS', 'profile_settings', 'config_from_settings', 'Quantity', 'BetaSource',
-    'InputSpec', 'Geometry', 'InputConfig', 'REQUIRED', 'STANDARD_GRAVITY', 'PARAMETER_PREFIX',
+    'InputSpec', 'Geometry', 'InputConfig', 'REQUIRED', 'OPTIONAL', 'STANDARD_GRAVITY',
+    'PARAMETER_PREFIX',
     'Sample', 'LateInput', 'LatestStore', 'scaled', 'lateral_velocity_at_cg',
     'lateral_acceleration_at_cg', 'longitudinal_acceleration_at_cg', 'sideslip_from_velocity'
 ]

@@ -16,7 +16,7 @@ from typing import Any, Protocol
 
 from vehstab_core.errors import ConfigError
 from vehstab_core.inputs.fields import extract
-from vehstab_core.inputs.specs import BetaSource, InputConfig, InputSpec, Quantity
+from vehstab_core.inputs.specs import OPTIONAL, BetaSource, InputConfig, InputSpec, Quantity
 from vehstab_core.inputs.store import LateInput, LatestStore, Sample
 from vehstab_core.inputs.transforms import (lateral_acceleration_at_cg, lateral_velocity_at_cg,
                                             longitudinal_acceleration_at_cg, scaled,
@@ -165,14 +165,20 @@ class InputLayer:
     def reading(self, now: float) -> Reading | InputProblem:
         """What to assess now (normally called by :meth:`on_message` at the trigger)."""
         late = self.store.late(now)
+        absent = {x.spec.quantity: x for x in late if x.spec.quantity in OPTIONAL}
+        late = [x for x in late if x.spec.quantity not in OPTIONAL]
         if late:
             return InputProblem(ProblemKind.STALE, "; ".join(x.describe() for x in late))
         missing = [LateInput(s, None) for s in self.config.inputs
                    if self.store.get(s.quantity) is None]
+        absent.update({x.spec.quantity: x for x in missing if x.spec.quantity in OPTIONAL})
+        missing = [x for x in missing if x.spec.quantity not in OPTIONAL]
         if missing:  # within its timeout of the start: not late yet, but nothing to assess
             return InputProblem(ProblemKind.STALE, "; ".join(x.describe() for x in missing))
-        values = {spec.quantity: self.store.get(spec.quantity).value
-                  for spec in self.config.inputs}
+        values = {spec.quantity: math.nan if spec.quantity in absent
+                  else self.store.get(spec.quantity).value for spec in self.config.inputs}
+        for quantity, why in absent.items():  # "not measured", said in the reason
+            self._errors[quantity] = why.describe().split(") is ", 1)[-1]
         for spec in self.config.inputs:
             if spec.quantity in _FINITE and not math.isfinite(values[spec.quantity]):
                 why = self._errors.get(spec.quantity, f"value {values[spec.quantity]}")

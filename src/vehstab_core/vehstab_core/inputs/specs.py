@@ -17,7 +17,7 @@ from vehstab_core.errors import ConfigError
 from vehstab_core.inputs.fields import FieldPath, parse_field_path
 
 __all__ = ["Quantity", "BetaSource", "InputSpec", "Geometry", "InputConfig", "REQUIRED",
-           "STANDARD_GRAVITY", "PARAMETER_PREFIX"]
+           "OPTIONAL", "STANDARD_GRAVITY", "PARAMETER_PREFIX"]
 
 PARAMETER_PREFIX = "inputs."
 """Parameter names in refusals: ``inputs.<quantity>.<key>`` (the node adds its section)."""
@@ -54,6 +54,11 @@ class Quantity(enum.Enum):
 
 REQUIRED = (Quantity.STEERING_ANGLE, Quantity.LONGITUDINAL_SPEED, Quantity.YAW_RATE)
 """Quantities every configuration needs."""
+
+OPTIONAL = (Quantity.LONGITUDINAL_ACCELERATION,)
+"""Quantities whose absence is "not measured": a late, missing or non-finite value is NaN with
+the reason said, never STALE or INVALID (the monitor does not use a_x at all, the estimator
+falls back to dV_x/dt)."""
 
 
 class BetaSource(enum.Enum):
