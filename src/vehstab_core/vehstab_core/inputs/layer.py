@@ -178,7 +178,7 @@ class InputLayer:
         values = {spec.quantity: math.nan if spec.quantity in absent
                   else self.store.get(spec.quantity).value for spec in self.config.inputs}
         for quantity, why in absent.items():  # "not measured", said in the reason
-            self._errors[quantity] = why.describe().split(") is ", 1)[-1]
+            self._errors[quantity] = why.lateness()
         for spec in self.config.inputs:
             if spec.quantity in _FINITE and not math.isfinite(values[spec.quantity]):
                 why = self._errors.get(spec.quantity, f"value {values[spec.quantity]}")

@@ -28,12 +28,15 @@ class LateInput:
     age: float | None
     """Seconds since its last value (None: never received)."""
 
-    def describe(self) -> str:
-        """For a STALE reason: which input, on which topic, how late."""
+    def lateness(self) -> str:
+        """How late: ``late: last received 0.62 s ago (timeout 0.5 s)``."""
         when = "none received yet" if self.age is None else \
             f"last received {self.age:.2f} s ago"
-        return (f"input {self.spec.quantity.value} ({self.spec.describe()}) is late: {when} "
-                f"(timeout {self.spec.timeout:g} s)")
+        return f"late: {when} (timeout {self.spec.timeout:g} s)"
+
+    def describe(self) -> str:
+        """For a STALE reason: which input, on which topic, how late."""
+        return f"input {self.spec.quantity.value} ({self.spec.describe()}) is {self.lateness()}"
 
 
 class LatestStore:
