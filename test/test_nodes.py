@@ -378,8 +378,11 @@ def test_simulator_at_1khz_publishes_clock_and_states(probe, processes, topics):
     probe.received["/clock"] = []
     probe.node.create_subscription(Clock, "/clock", probe.received["/clock"].append,
                                    control_loop_qos("best_effort", 1000))
+    # A reliable KEEP_LAST writer drops what is not yet acknowledged once its depth is full
+    # (docs/nodes.md): at the default 100 (0.1 s at 1 kHz) a probe stalled that long on a busy
+    # CI machine lost states. Lossless delivery is asked for, so the depth holds the whole run.
     sim = processes("simulator", *simulator_args(
-        topics, *p("rate", 1000.0), *p("duration", 2.0),
+        topics, *p("rate", 1000.0), *p("duration", 2.0), *p("qos.depth", 2001),
         *p("wait_for_subscribers", 1)))
     assert probe.until(lambda: len(states) >= 2001, 60.0), f"{len(states)}\n{sim.output}"
     assert sim.wait(20.0) == 0, sim.output
