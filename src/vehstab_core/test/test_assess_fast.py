@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
 from region_fixtures import region_for
-from vehstab_core.region.assess import Assessment, Level, _assessment, _node_shape
+from vehstab_core.region.assess import (Assessment, Level, _assessment, _node_shape,
+                                        _relabelled, assess)
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +30,23 @@ def test_hot_path_assessment_is_the_dataclass():
         for k in plain.to_dict())
     with pytest.raises(AttributeError):
         fast.level = Level.STABLE  # type: ignore[misc]
+
+
+def test_relabelled_is_dataclasses_replace(region):
+    """_relabelled (the hysteresis, the PREDICTIVE rule, the sigma suffix) equals replace() on
+    real assessments of every kind, and leaves the original as it was."""
+    inputs = [(0.02, 20.0, 0.0, 0.05, 0.6), (0.3, 20.0, 0.2, 0.5, 0.6), (0.02, 1.0, 0, 0, 0.6),
+              (math.nan, 20.0, 0.0, 0.0, 0.6), (0.05, 25.0, 0.01, 0.2, None)]
+    for d, v, beta, r, mu in inputs:
+        a = assess(region, d, v, beta, r, mu)
+        before = a.to_dict()
+        for level in Level:
+            fast = _relabelled(a, level, a.reason + " (held)")
+            plain = replace(a, level=level, reason=a.reason + " (held)")
+            assert fast == plain, (d, v, level)  # NaN fields: the same objects in both
+            assert repr(fast.to_dict()) == repr(plain.to_dict())
+            assert fast.level is level and fast.reason == plain.reason
+        assert repr(a.to_dict()) == repr(before)
 
 
 def test_node_candidates_match_the_table(region):

@@ -309,6 +309,9 @@ def test_status_carries_the_assessment_and_its_source():
     assert msg.critical_steering_angle_right == -math.inf and msg.in_basin
     assert list(msg.eigenvalues_imag) == [0.5, -0.5]
     assert math.isnan(msg.time_to_loss_of_control)  # not computed
+    # the input layer's monitor words the reason (its inputs' provenance) without a copy of a
+    assert status_to_msg(a, 5, src, seconds_to_stamp(100.0), reason="low margin [odom]"
+                         ).reason == "low margin [odom]" and a.reason == "low margin"
     assert status_to_msg(replace(a, time_to_loss_s=1.25), 6, src, seconds_to_stamp(1.0)
                          ).time_to_loss_of_control == 1.25
     assert math.isnan(msg.lateral_acceleration_margin)  # not known: NaN / NONE

@@ -93,7 +93,8 @@ def command_from_msg(msg: VehicleCommand) -> Command:
 
 
 def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now: Time,
-                  out: StabilityStatus | None = None) -> StabilityStatus:
+                  out: StabilityStatus | None = None, reason: str | None = None
+                  ) -> StabilityStatus:
     """An :class:`~vehstab_core.region.assess.Assessment` -> StabilityStatus.
 
     ``source`` is the assessed state (None for a STALE status before any state: source fields
@@ -101,6 +102,9 @@ def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now:
     publisher that sends one status per input at up to 1 kHz: constructing the generated class
     was a third of the conversion's cost (bench/nodes.py ``input_profile``); ``publish``
     serialises it at once, so the one instance can be refilled for the next status.
+    ``reason``: the status's reason instead of ``a.reason`` (the input layer's monitor adds
+    where its inputs came from; ``dataclasses.replace`` of the 27-field Assessment for that
+    was a fifth of its callback in the running node, bench/results/nodes_monitor_profile_car.json).
     """
     msg = StabilityStatus() if out is None else out
     msg.header.stamp = now
@@ -112,7 +116,7 @@ def status_to_msg(a: Assessment, sequence: int, source: StateSample | None, now:
         msg.source_stamp = Time()
         msg.source_sequence = 0
     msg.level = int(a.level)
-    msg.reason = a.reason
+    msg.reason = a.reason if reason is None else reason
     msg.boundary_type_left = int(a.boundary_type_left)
     msg.boundary_type_right = int(a.boundary_type_right)
     msg.boundary_type_lower = int(a.boundary_type_lower)

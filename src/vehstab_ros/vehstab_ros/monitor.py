@@ -206,6 +206,7 @@ class MonitorNode(LifecycleNode):
         self._status_sequence = 0
         self._last_state: StateSample | None = None
         self._last: Assessment | None = None
+        self._last_reason = ""  # of the last status published (with the inputs' provenance)
         self.counts = {"states": 0, "statuses": 0, "invalid": 0, "stale": 0, "lost": 0}
         """Counters (also in /diagnostics): lost = gaps in the states' sequence numbers."""
         self._cost_us: deque[float] = deque(maxlen=1000)
@@ -403,7 +404,7 @@ class MonitorNode(LifecycleNode):
                 a = self.monitor.update(result.stamp, now, result.steering_angle,
                                         result.longitudinal_speed, result.sideslip_angle,
                                         result.yaw_rate, mu, result.sideslip_angle_stddev)
-                a = replace(a, reason=f"{a.reason} [{result.reason}]")
+                reason = f"{a.reason} [{result.reason}]"  # where the inputs came from
                 source = StateSample(result.stamp, self.counts["states"], result.sideslip_angle,
                                      result.yaw_rate, result.steering_angle,
                                      result.longitudinal_speed, nan, mu,
@@ -414,25 +415,28 @@ class MonitorNode(LifecycleNode):
                                 reason=result.reason)
                 else:
                     a = Assessment(Level.STALE, result.reason)
+                reason = a.reason
                 source = StateSample(0.0, self.counts["states"], *(nan,) * 7)
-            self._publish(a, source, judged=isinstance(result, Reading))
+            self._publish(a, source, judged=isinstance(result, Reading), reason=reason)
         self._last_state = source
         self.counts["states"] += 1
         if a.level is Level.INVALID:
             self.counts["invalid"] += 1
         self._cost_us.append(1e6 * (time.perf_counter() - started))
 
-    def _publish(self, a: Assessment, source: StateSample | None, judged: bool) -> None:
+    def _publish(self, a: Assessment, source: StateSample | None, judged: bool,
+                 reason: str | None = None) -> None:
         """``header.stamp``: the judged state's stamp (= ``source_stamp``), so that a user
         lines the status up with its state; for a status that judges no state (STALE, an input
         problem) the node's clock, which is the simulated one under ``use_sim_time``."""
         stamp = seconds_to_stamp(max(source.stamp, 0.0)) if judged \
             else self.get_clock().now().to_msg()
         self._status_pub.publish(status_to_msg(a, self._status_sequence, source, stamp,
-                                               self._status_msg))
+                                               self._status_msg, reason))
         self._status_sequence += 1
         self.counts["statuses"] += 1
         self._last = a
+        self._last_reason = a.reason if reason is None else reason
 
     def _on_stale_check(self) -> None:
         with self._lock:
@@ -455,7 +459,7 @@ class MonitorNode(LifecycleNode):
         if a is None:
             stat.summary(STALE, "no vehicle state received yet")
         else:
-            stat.summary(DIAGNOSTIC_LEVELS[a.level], f"{a.level.name}: {a.reason}")
+            stat.summary(DIAGNOSTIC_LEVELS[a.level], f"{a.level.name}: {self._last_reason}")
         cost = sorted(self._cost_us)
         for key, value in self.counts.items():
             stat.add(key, value)

@@ -37,7 +37,7 @@ from __future__ import annotations
 import enum
 import math
 from bisect import bisect_right
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import lru_cache
 from operator import itemgetter
 
@@ -203,6 +203,16 @@ def _assessment(level: Level, reason: str, fields: dict) -> Assessment:
     return a
 
 
+def _relabelled(a: Assessment, level: Level, reason: str) -> Assessment:
+    """``dataclasses.replace(a, level=level, reason=reason)`` by :func:`_assessment`.
+
+    ``replace`` rebuilds all 27 fields through the frozen ``__init__``: in the running monitor
+    on Odometry + Imu (py-spy, bench/results/nodes_monitor_profile_car.json) it was 14 % of the
+    input callback, through the hysteresis, the PREDICTIVE rule and the sigma/friction suffix
+    below. The same object; ``a`` itself is left as it was."""
+    return _assessment(level, reason, a.__dict__)
+
+
 _AXLES = {int(a): a for a in Axle}
 
 
@@ -281,7 +291,7 @@ def assess(region: Region, steering_angle: float, longitudinal_speed: float,
     if reason_mu or len(betas) > 1:
         extra = reason_mu + (f" (beta +/- {options.sideslip_sigma_factor:g} sigma)"
                              if len(betas) > 1 else "")
-        worst = replace(worst, reason=worst.reason + extra)
+        worst = _relabelled(worst, worst.level, worst.reason + extra)
     return worst
 
 
@@ -296,7 +306,7 @@ def _predictive_level(a: Assessment, horizon: float) -> Assessment:
     t = a.time_to_loss_s
     if a.level is not Level.UNSTABLE or math.isnan(t) or t <= horizon:
         return a
-    return replace(a, level=Level.LOW_MARGIN, reason=a.reason + predictive_suffix(t, horizon))
+    return _relabelled(a, Level.LOW_MARGIN, a.reason + predictive_suffix(t, horizon))
 
 
 def predictive_suffix(t: float, horizon: float) -> str:
@@ -1049,7 +1059,7 @@ class StabilityMonitor:
         level, suffix = self.step(a.level, stamp)
         if level is a.level and not suffix:
             return a
-        return replace(a, level=level, reason=a.reason + suffix)
+        return _relabelled(a, level, a.reason + suffix)
 
     def note_input(self, steady_now: float) -> None:
         """An input arrived at steady time ``steady_now`` [s] (restarts the staleness watch)."""
