@@ -156,6 +156,11 @@ def test_trigger_latest_values_and_beta_from_lateral_velocity():
     assert out.sideslip_angle == pytest.approx(math.atan2(-0.5, 20.0))  # x_cg = 0 (at the CG)
     assert "beta from v_y (/odom twist.twist.linear.y)" in out.reason
     assert "receipt time stamps /steering_angle" in out.reason
+    # only the header-less topic needs the receipt time; the stamped one takes its header's
+    assert layer.uses_receipt_time("/steering_angle") and not layer.uses_receipt_time("/odom")
+    again = layer.on_message("/odom", odom(5.02, vx=20.0, vy=-0.5, r=0.2), now=0.02,
+                             receipt_stamp=math.nan)
+    assert again.stamp == pytest.approx(5.02)
     moved = _layer(**{"cg_offset_x": 1.5})
     moved.on_message("/steering_angle", NS(data=0.0), 0.0, 0.0)
     out = moved.on_message("/odom", odom(0.0, vx=20.0, vy=-0.5, r=0.2), 0.0, 0.0)

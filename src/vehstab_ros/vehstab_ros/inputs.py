@@ -15,6 +15,7 @@ Message types are resolved at run time by name with importlib (``pkg/msg/Type`` 
 from __future__ import annotations
 
 import importlib
+import math
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -168,9 +169,12 @@ class InputSubscriptions:
 
     def _callback(self, topic: str) -> Callable[[Any], None]:
         clock = self._node.get_clock()
+        # rclpy's Clock.now() was 5 % of the running monitor's input callbacks (py-spy,
+        # bench/profile_monitor.py): read it only for a topic whose inputs need it
+        receipt = self._layer.uses_receipt_time(topic)
 
         def callback(msg: Any) -> None:
-            now = clock.now().nanoseconds * 1e-9
+            now = clock.now().nanoseconds * 1e-9 if receipt else math.nan
             result = self._layer.on_message(topic, msg, time.monotonic(), now)
             if result is not None:
                 self._on_result(result)

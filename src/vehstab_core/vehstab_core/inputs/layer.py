@@ -138,12 +138,18 @@ class InputLayer:
         """The topics to subscribe (one subscription each)."""
         return tuple(self._by_topic)
 
+    def uses_receipt_time(self, topic: str) -> bool:
+        """Whether an input of ``topic`` has no stamp field, so that its samples are stamped
+        with the time of receipt (``receipt_stamp`` of :meth:`on_message`)."""
+        return any(spec.stamp_path is None for spec in self._by_topic[topic])
+
     def on_message(self, topic: str, msg: Any, now: float, receipt_stamp: float
                    ) -> Reading | InputProblem | None:
         """Take one message of ``topic``; return what to assess if it carries the trigger.
 
         ``now`` is the steady clock [s] (staleness), ``receipt_stamp`` the node's clock [s]
-        (the stamp of inputs without a stamp field).
+        (the stamp of inputs without a stamp field; NaN will do where
+        :meth:`uses_receipt_time` is false).
         """
         triggered = False
         for spec in self._by_topic[topic]:
