@@ -19,6 +19,14 @@ Figures (issue 5, "Numbers"):
   trigger); latency from the IMU's publication to the status with its stamp. Run between the
   VehicleState runs, in the same process, so that the two are on the same machine state.
   ``--latency-only`` runs the latency runs alone.
+* ``latency_p50_ms_<run>_floor`` / ``latency_p99_ms_<run>_floor`` for each run above: the same
+  samples through ``bench/_floor_node.py``, a node that answers every trigger at once without
+  assessing (the same runner, executor and QoS as the monitor): the floor that DDS, the
+  executor and this machine set. ``--rounds`` (default 2) rounds per run, each a fresh floor
+  node and then a fresh monitor on their share of the samples, so that both see the same machine
+  state; each kind's figures pool its rounds, and the rounds are in ``latency_runs``.
+  ``latency_added_p50_ms_<run>``: the monitor's median above the floor's. Every run starts
+  once its target has answered the warm-up and gone quiet: a node can match before it spins.
 * ``input_cost_us`` next to ``monitor_cost_us``: the monitor's per-message cost in process, on
   the same samples, through the input layer (per trigger: the Odometry and the Imu callbacks)
   and through VehicleState (its state callback), with ``input_to_state_cost_ratio`` and a
@@ -74,6 +82,7 @@ from vehstab_msgs.msg import StabilityStatus, VehicleState
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64
+from diagnostic_msgs.msg import DiagnosticArray
 from vehstab_ros.car_topics import CarFrames, imu_msg, odometry_msg
 from vehstab_ros.executors import default_kind, make_executor
 from vehstab_ros.messages import state_to_msg
@@ -113,7 +122,8 @@ class Monitor:
         # the monitor's own topics move with its namespace (vehstab/state -> <ns>/vehstab/state)
         self.topics = {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
                        "odom": f"{ns}/odom", "imu": f"{ns}/imu",
-                       "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
+                       "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction",
+                       "diagnostics": f"{ns}/diagnostics"}
         # car_topics: the input layer, profile odometry+imu, on this run's topics
         inputs = ["-p", "inputs.profile:=odometry+imu",
                   "-p", f"inputs.cg_offset_x:={self.rear_axle:.17g}",
@@ -138,6 +148,19 @@ class Monitor:
         return self.proc.wait(timeout=30)
 
 
+class Floor(Monitor):
+    """bench/_floor_node.py on the monitor's topics: the same transport, no assessment."""
+
+    def __init__(self, ns: str, depth: int = 100, car_topics: bool = False) -> None:
+        self.topics = {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
+                       "odom": f"{ns}/odom", "imu": f"{ns}/imu",
+                       "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
+        self.proc = subprocess.Popen(
+            [sys.executable, str(REPO / "bench/_floor_node.py"), str(depth),
+             "--ros-args", "-r", f"__ns:={ns}"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
 def queue_depth(rate: float) -> int:
     """KEEP_LAST depth holding 1 s of messages at ``rate`` [Hz] (at least 100): what
     docs/nodes.md recommends, so that a stall of the shared machine up to 1 s loses nothing."""
@@ -160,14 +183,29 @@ def latency_run(node: Node, executor, monitor: Monitor, streams: list[Stream], r
     statuses to k by ``status_key``; latency from the trigger's publication to its status."""
     published: dict[int, int] = {}
     received: dict[int, int] = {}
+    answers = [0]  # every status, warm-up ones included
 
     def on_status(msg: StabilityStatus) -> None:
+        answers[0] += 1
         k = status_key(msg)
         if k is not None:
             received.setdefault(k, time.monotonic_ns())
 
     sub = node.create_subscription(StabilityStatus, monitor.topics["stability"], on_status,
                                    control_loop_qos("reliable", max(1000, depth)))
+    callback_us: dict[str, float] = {}  # the monitor's own timing of its callbacks, in situ
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {v.key: v.value for v in status.values}
+            if "callback_us_p50" in values:
+                callback_us.update(stamp=time.monotonic(),
+                                   p50=float(values["callback_us_p50"]),
+                                   p99=float(values["callback_us_p99"]))
+
+    diag = (node.create_subscription(DiagnosticArray, monitor.topics["diagnostics"],
+                                     on_diagnostics, 10)
+            if "diagnostics" in monitor.topics else None)
     pubs = [node.create_publisher(s.msg_type, s.topic, control_loop_qos("reliable", depth))
             for s in streams]
     stop = threading.Event()
@@ -184,6 +222,7 @@ def latency_run(node: Node, executor, monitor: Monitor, streams: list[Stream], r
             if k < len(stream.warm):
                 pub.publish(stream.warm[k])
         time.sleep(0.01)
+    _wait_until_drained(answers, time.monotonic() + 60)
     period_ns = int(1e9 / rate)
     n = len(streams[-1].messages)
     t0 = time.monotonic_ns() + 100_000_000
@@ -201,21 +240,44 @@ def latency_run(node: Node, executor, monitor: Monitor, streams: list[Stream], r
     while len([k for k in published if k in received]) < len(published) \
             and time.monotonic() < wait_until:
         time.sleep(0.05)
+    ended = time.monotonic()
+    while diag is not None and callback_us.get("stamp", 0.0) < ended \
+            and time.monotonic() < ended + 5:
+        time.sleep(0.05)  # a diagnostics message from after the last trigger
     stop.set()
     spinner.join()
     node.destroy_subscription(sub)
+    if diag is not None:
+        node.destroy_subscription(diag)
     for pub in pubs:
         node.destroy_publisher(pub)
     lat = [(received[k] - published[k]) * 1e-6 for k in published if k in received]
     achieved = (len(published) - 1) / ((published[len(published) - 1] - published[0]) * 1e-9)
-    return {"messages": len(published), "received": len(lat),
+    return {"latencies_ms": lat, "messages": len(published), "received": len(lat),
             "dropped": len(published) - len(lat),
             "dropped_sequences": [k for k in published if k not in received][:100],
             "rate_hz": rate, "queue_depth": depth, "topics": len(streams),
             "achieved_rate_hz": achieved, "p50_ms": percentile(lat, 50),
             "p90_ms": percentile(lat, 90), "p99_ms": percentile(lat, 99),
             "max_ms": max(lat) if lat else math.nan,
-            "over_2ms": sum(1 for x in lat if x > 2.0)}
+            "over_2ms": sum(1 for x in lat if x > 2.0),
+            # over the monitor's last 1000 triggers (its diagnostics); None for the floor
+            "callback_us_p50": callback_us.get("p50"), "callback_us_p99": callback_us.get("p99")}
+
+
+def _wait_until_drained(answers: list[int], deadline: float, quiet_s: float = 0.3) -> None:
+    """Until the target answered the warm-up and then went ``quiet_s`` without an answer.
+
+    Matching says only that its subscriptions exist: a process may match while it is still
+    starting (a floor node started just after a monitor exited matched about 2 s before it
+    spun, and every latency of its run carried that backlog)."""
+    last, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        if answers[0] != last:
+            last, since = answers[0], time.monotonic()
+        elif last > 0 and time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.02)
 
 
 def vehicle_state_streams(monitor: Monitor, states: list) -> tuple[list[Stream], Callable]:
@@ -316,6 +378,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rtf-duration", type=float, default=60.0,
                     help="simulated seconds of the free-running simulator runs")
     ap.add_argument("--out", type=Path, default=REPO / "bench/results/nodes.json")
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="rounds of floor node + monitor per latency run (the samples split)")
     ap.add_argument("--latency-only", action="store_true",
                     help="only the latency runs (VehicleState and the car topics side by side)")
     ap.add_argument("--cost-only", action="store_true",
@@ -347,28 +411,7 @@ def main(argv=None) -> int:
         if args.cost_only:
             path_cost_figures(context, params, states, results)
             raise _Done
-        # ---- latency at 100 Hz and 1 kHz, each against a fresh monitor process
-        # and the input layer on the car topics at 1 kHz, side by side in the same run
-        runs = {}
-        for rate, label in ((1000.0, "1khz"), (1000.0, "odometry_imu_1khz"), (100.0, "100hz")):
-            car = label.startswith("odometry")
-            monitor = Monitor(f"/bench{secrets.token_hex(3)}", queue_depth(rate), car)
-            streams, key = car_streams(monitor, states, rate, params) if car \
-                else vehicle_state_streams(monitor, states)
-            what = "car samples (Odometry + Imu)" if car else "states"
-            print(f"nodes bench: {args.messages} {what} at {rate:g} Hz through the monitor ...",
-                  flush=True)
-            runs[label] = latency_run(node, executor, monitor, streams, rate, queue_depth(rate),
-                                      key)
-            runs[label]["monitor_exit_code"] = monitor.stop()
-            print(f"  p50 {runs[label]['p50_ms']:.3f} ms, p99 {runs[label]['p99_ms']:.3f} ms, "
-                  f"dropped {runs[label]['dropped']}", flush=True)
-        for label, r in runs.items():
-            results[f"latency_p50_ms_{label}"] = r["p50_ms"]
-            results[f"latency_p99_ms_{label}"] = r["p99_ms"]
-        results["dropped"] = sum(r["dropped"] for r in runs.values())
-        results["latency_runs"] = runs
-
+        latency_figures(node, executor, params, states, args.rounds, results)
         if not args.latency_only:
             cost_figures(context, node, executor, params, states, args, results)
     except _Done:
@@ -387,6 +430,54 @@ def main(argv=None) -> int:
     print(json.dumps({k: v for k, v in results.items() if not isinstance(v, dict)}, indent=2))
     print(f"wrote {args.out}")
     return 0
+
+
+LATENCY_RUNS = ((1000.0, "1khz"), (1000.0, "odometry_imu_1khz"), (100.0, "100hz"))
+"""(rate [Hz], key suffix) of the latency runs: VehicleState at 1 kHz, the input layer
+(Odometry + Imu) at 1 kHz, VehicleState at 100 Hz."""
+
+
+def _summary(lat: list[float]) -> dict:
+    return {"p50_ms": percentile(lat, 50), "p90_ms": percentile(lat, 90),
+            "p99_ms": percentile(lat, 99), "max_ms": max(lat) if lat else math.nan,
+            "over_2ms": sum(1 for x in lat if x > 2.0)}
+
+
+def latency_figures(node: Node, executor, params, states: list, rounds: int, results: dict
+                    ) -> None:
+    """The latency runs into ``results``: for each of LATENCY_RUNS, ``rounds`` rounds, each a
+    fresh floor node then a fresh monitor on 1/rounds of the samples, so that the two see the
+    same machine state; the figures pool each kind's rounds (``..._floor`` for the floor)."""
+    runs: dict = {}
+    chunks = np.array_split(np.arange(len(states)), rounds)
+    for rate, label in LATENCY_RUNS:
+        car = label.startswith("odometry")
+        pooled: dict[str, list[float]] = {"floor": [], "monitor": []}
+        for i, chunk in enumerate(chunks):
+            part = [states[j] for j in chunk]
+            for kind, cls in (("floor", Floor), ("monitor", Monitor)):
+                target = cls(f"/bench{secrets.token_hex(3)}", queue_depth(rate), car)
+                streams, key = car_streams(target, part, rate, params) if car \
+                    else vehicle_state_streams(target, part)
+                print(f"nodes bench: {len(part)} {'car samples' if car else 'states'} at "
+                      f"{rate:g} Hz through the {kind} (round {i + 1}/{rounds}) ...", flush=True)
+                run = latency_run(node, executor, target, streams, rate, queue_depth(rate), key)
+                run["exit_code"] = target.stop()
+                pooled[kind] += run.pop("latencies_ms")
+                runs[f"{label}_{kind}_{i + 1}"] = run
+                print(f"  p50 {run['p50_ms']:.3f} ms, p99 {run['p99_ms']:.3f} ms, "
+                      f"dropped {run['dropped']}, callback p50 {run['callback_us_p50']} us",
+                      flush=True)
+        for kind, suffix in (("monitor", ""), ("floor", "_floor")):
+            summary = _summary(pooled[kind])
+            results[f"latency_p50_ms_{label}{suffix}"] = summary["p50_ms"]
+            results[f"latency_p99_ms_{label}{suffix}"] = summary["p99_ms"]
+            runs[f"{label}_{kind}"] = summary
+        results[f"latency_added_p50_ms_{label}"] = (results[f"latency_p50_ms_{label}"]
+                                                    - results[f"latency_p50_ms_{label}_floor"])
+    results["dropped"] = sum(r["dropped"] for k, r in runs.items() if "_monitor_" in k)
+    results["dropped_floor"] = sum(r["dropped"] for k, r in runs.items() if "_floor_" in k)
+    results["latency_runs"] = runs
 
 
 def _time_each(calls: list[Callable[[], None]]) -> list[float]:
