@@ -78,6 +78,28 @@ def test_scalar_backends_agree(region):
     assert inside > 100  # states inside a basin: the kernels' distances and memberships decide
 
 
+def test_preload_with_the_kernels_builds_the_arrays_not_the_shapes(region):
+    """What the monitor does at start-up: with numba, the arrays the scalar rule uses and no
+    shape (they cost seconds and the rule never reads them); with numpy, every shape."""
+    from vehstab_core.region.table import Region
+
+    kernels.use_backend("numba")
+    fresh = Region(region.header, dict(region.arrays), region.path)
+    fresh.preload_basins()
+    assert kernels.compiled_basins(fresh) is not None and not fresh.basins._cache
+    x = batch_inputs(200, seed=33)
+    for i in range(200):
+        a = (x["steering_angle"][i], x["speed"][i], x["beta"][i], x["r"][i], x["mu"][i],
+             x["sigma"][i])
+        assert repr(assess(fresh, *a).to_dict()) == repr(assess(region, *a).to_dict())
+    assert not fresh.basins._cache  # the assessments did not build any either
+    kernels.use_backend("numpy")
+    plain = Region(region.header, dict(region.arrays), region.path)
+    plain.preload_basins()
+    assert len(plain.basins._cache) == len(plain.basins)
+    kernels.use_backend("numba")  # the module's setting
+
+
 def test_environment_forces_the_numpy_backend_and_region_stays_light():
     code = ("import sys, vehstab_core.region as r; from vehstab_core.region import kernels; "
             "light = 'numba' not in sys.modules; print(light, kernels.kernel_backend())")

@@ -290,8 +290,8 @@ class MonitorNode(LifecycleNode):
                  f"{region.grid.speed_max:g} m/s, |delta| <= {region.grid.max_steering_angle:g} "
                  f"rad{', with basins' if region.has_basins else ', no basins'})")
         if region.has_basins:
-            # every basin shape now (~1 ms each, about 1 s in all) rather than on its first use
-            # inside a state callback, where each one was a late status
+            # the basin rule's arrays (or shapes) now rather than on first use inside a state
+            # callback, where each one was a late status
             started = time.perf_counter()
             region.preload_basins()
             log.info(f"basin shapes ready ({time.perf_counter() - started:.2f} s)")

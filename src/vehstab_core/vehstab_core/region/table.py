@@ -255,13 +255,16 @@ class Region:
         return self._has_basins
 
     def preload_basins(self) -> None:
-        """Rebuild every basin shape now (~1 ms each) instead of on first use in the hot path;
-        with the compiled kernels (numba installed, region/kernels.py) also their padded arrays,
-        which the scalar assessment then uses."""
+        """Build now, not on first use in the hot path, what the basin rule will use.
+
+        With the compiled kernels (numba installed, region/kernels.py) that is their padded
+        arrays alone: the scalar assessment then never touches the shapes, and rebuilding all
+        of them (4661 in vehicle.vsr, ~0.5 ms each) was 2.2 s of every monitor's start for
+        nothing. Without them (or with shapes the arrays cannot hold), every basin shape."""
+        if self.has_basins and kernel_backend() == "numba" and basin_arrays(self).uniform:
+            return
         for i in range(len(self.basins)):
             self.basins.shape(i)
-        if self.has_basins and kernel_backend() == "numba":
-            basin_arrays(self)
 
     def save(self, path: str | Path) -> int:
         """Write the region to ``path``; returns the file size in bytes."""
