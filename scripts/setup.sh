@@ -104,7 +104,7 @@ for cfg in config/*.yaml; do
     say "region $out up to date (preset and analysis code unchanged)"
   else
     rm -f "$stamp"
-    say "computing the stability region of $cfg into $out (vehstab precompute; under a minute on two cores)"
+    say "computing the stability region of $cfg into $out (vehstab precompute; one to three minutes each on two cores)"
     "$venv/bin/vehstab" precompute --config "$cfg" --out "$out"
     echo "$key" > "$stamp"
   fi
