@@ -148,6 +148,26 @@ class Monitor:
         return self.proc.wait(timeout=30)
 
 
+def isolated_domain() -> None:
+    """This host only, on a domain of its own (``VEHSTAB_BENCH_DOMAIN``, else a random one in
+    120-200), so that a bench never sees another run's nodes."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ["ROS_DOMAIN_ID"] = os.environ.get("VEHSTAB_BENCH_DOMAIN",
+                                                 str(secrets.SystemRandom().randint(120, 200)))
+
+
+def bench_node(prefix: str) -> tuple[Any, Node, Any]:
+    """(context, node, executor) of a bench process, spun as every vehstab process is, with
+    its start-up objects frozen (runner.py)."""
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = Node(f"{prefix}_{secrets.token_hex(3)}", context=context)
+    executor = make_executor(context)
+    executor.add_node(node)
+    freeze_startup_objects()
+    return context, node, executor
+
+
 class Floor(Monitor):
     """bench/_floor_node.py on the monitor's topics: the same transport, no assessment."""
 
@@ -386,9 +406,7 @@ def main(argv=None) -> int:
                     help="only the in-process per-message costs of the VehicleState and the "
                          "input-layer paths, side by side (seconds)")
     args = ap.parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ["ROS_DOMAIN_ID"] = os.environ.get("VEHSTAB_BENCH_DOMAIN",
-                                                 str(secrets.SystemRandom().randint(120, 200)))
+    isolated_domain()
     load_before = os.getloadavg()
     started = time.monotonic()
     preset = load_preset(REPO / "config/vehicle.yaml")
@@ -401,12 +419,7 @@ def main(argv=None) -> int:
                             "VOLATILE (state and status)",
                      "executor": default_kind()}
 
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = Node(f"bench_{secrets.token_hex(3)}", context=context)
-    executor = make_executor(context)
-    executor.add_node(node)
-    freeze_startup_objects()  # as every vehstab process does after start-up (runner.py)
+    context, node, executor = bench_node("bench")
     try:
         if args.cost_only:
             path_cost_figures(context, params, states, results)

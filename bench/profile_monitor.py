@@ -36,7 +36,6 @@ from collections import Counter
 from pathlib import Path
 
 import rclpy
-from rclpy.node import Node
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import nodes as B  # noqa: E402  (bench/nodes.py: the monitor, the streams, the latency run)
@@ -111,16 +110,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path,
                     default=B.REPO / "bench/results/nodes_monitor_profile.json")
     args = ap.parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ["ROS_DOMAIN_ID"] = str(secrets.SystemRandom().randint(120, 200))
+    B.isolated_domain()
     params = B.load_preset(B.REPO / "config/vehicle.yaml").model
     states = B.bench_states(params, int(args.rate * args.seconds))
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = Node(f"prof_{secrets.token_hex(3)}", context=context)
-    executor = B.make_executor(context)
-    executor.add_node(node)
-    B.freeze_startup_objects()
+    context, node, executor = B.bench_node("prof")
     # the car path: both input callbacks (Odometry and the Imu trigger), as input_cost_us
     anchor = ("InputSubscriptions._callback",) if args.car else ("MonitorNode._on_state",)
     results: dict = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),

@@ -24,7 +24,6 @@ import sys
 from pathlib import Path
 
 import rclpy
-from rclpy.node import Node
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import nodes as B  # noqa: E402  (bench/nodes.py)
@@ -51,16 +50,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path,
                     default=B.REPO / "bench/results/nodes_publication_mode.json")
     args = ap.parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ["ROS_DOMAIN_ID"] = str(secrets.SystemRandom().randint(120, 200))
+    B.isolated_domain()
     params = B.load_preset(B.REPO / "config/vehicle.yaml").model
     states = B.bench_states(params, args.messages)
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = Node(f"mode_{secrets.token_hex(3)}", context=context)
-    executor = B.make_executor(context)
-    executor.add_node(node)
-    B.freeze_startup_objects()
+    context, node, executor = B.bench_node("mode")
     results: dict = {"date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
                      "load_average_before": list(os.getloadavg()), "rate_hz": 1000.0,
                      "messages": args.messages, "runs": []}
