@@ -113,17 +113,23 @@ def percentile(values, q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if len(values) else math.nan
 
 
+def ns_topics(ns: str) -> dict[str, str]:
+    """The monitor's topics in namespace ``ns`` (vehstab/state -> <ns>/vehstab/state) and the
+    car topics of the odometry+imu runs."""
+    return {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
+            "odom": f"{ns}/odom", "imu": f"{ns}/imu",
+            "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
+
+
 class Monitor:
-    """The installed monitor executable on topics of its own."""
+    """The installed monitor executable on topics of its own; ``env``: variables added to its
+    environment."""
 
     rear_axle = load_preset(REPO / "config/vehicle.yaml").model.vehicle.rear_axle_distance
 
-    def __init__(self, ns: str, depth: int = 100, car_topics: bool = False) -> None:
-        # the monitor's own topics move with its namespace (vehstab/state -> <ns>/vehstab/state)
-        self.topics = {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
-                       "odom": f"{ns}/odom", "imu": f"{ns}/imu",
-                       "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction",
-                       "diagnostics": f"{ns}/diagnostics"}
+    def __init__(self, ns: str, depth: int = 100, car_topics: bool = False,
+                 env: dict[str, str] | None = None) -> None:
+        self.topics = {**ns_topics(ns), "diagnostics": f"{ns}/diagnostics"}
         # car_topics: the input layer, profile odometry+imu, on this run's topics
         inputs = ["-p", "inputs.profile:=odometry+imu",
                   "-p", f"inputs.cg_offset_x:={self.rear_axle:.17g}",
@@ -141,7 +147,8 @@ class Monitor:
              "-r", f"__ns:={ns}", "-r", f"/diagnostics:={ns}/diagnostics",
              "-p", f"state_depth:={depth}", "-p", f"qos.depth:={depth}",
              "-p", "stale_timeout:=3600.0"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            env=None if env is None else {**os.environ, **env})
 
     def stop(self) -> int:
         self.proc.send_signal(signal.SIGINT)
@@ -172,9 +179,7 @@ class Floor(Monitor):
     """bench/_floor_node.py on the monitor's topics: the same transport, no assessment."""
 
     def __init__(self, ns: str, depth: int = 100, car_topics: bool = False) -> None:
-        self.topics = {"state": f"{ns}/vehstab/state", "stability": f"{ns}/vehstab/stability",
-                       "odom": f"{ns}/odom", "imu": f"{ns}/imu",
-                       "steering_angle": f"{ns}/steering_angle", "friction": f"{ns}/friction"}
+        self.topics = ns_topics(ns)  # no diagnostics: it does not time itself
         self.proc = subprocess.Popen(
             [sys.executable, str(REPO / "bench/_floor_node.py"), str(depth),
              "--ros-args", "-r", f"__ns:={ns}"],
@@ -195,6 +200,13 @@ class Stream:
     topic: str
     messages: list
     warm: list
+
+
+def _summary(lat: list[float]) -> dict:
+    """Percentiles, maximum and count over 2 ms of latencies [ms]."""
+    return {"p50_ms": percentile(lat, 50), "p90_ms": percentile(lat, 90),
+            "p99_ms": percentile(lat, 99), "max_ms": max(lat) if lat else math.nan,
+            "over_2ms": sum(1 for x in lat if x > 2.0)}
 
 
 def latency_run(node: Node, executor, monitor: Monitor, streams: list[Stream], rate: float,
@@ -277,10 +289,7 @@ def latency_run(node: Node, executor, monitor: Monitor, streams: list[Stream], r
             "dropped": len(published) - len(lat),
             "dropped_sequences": [k for k in published if k not in received][:100],
             "rate_hz": rate, "queue_depth": depth, "topics": len(streams),
-            "achieved_rate_hz": achieved, "p50_ms": percentile(lat, 50),
-            "p90_ms": percentile(lat, 90), "p99_ms": percentile(lat, 99),
-            "max_ms": max(lat) if lat else math.nan,
-            "over_2ms": sum(1 for x in lat if x > 2.0),
+            "achieved_rate_hz": achieved, **_summary(lat),
             # over the monitor's last 1000 triggers (its diagnostics); None for the floor
             "callback_us_p50": callback_us.get("p50"), "callback_us_p99": callback_us.get("p99")}
 
@@ -448,12 +457,6 @@ def main(argv=None) -> int:
 LATENCY_RUNS = ((1000.0, "1khz"), (1000.0, "odometry_imu_1khz"), (100.0, "100hz"))
 """(rate [Hz], key suffix) of the latency runs: VehicleState at 1 kHz, the input layer
 (Odometry + Imu) at 1 kHz, VehicleState at 100 Hz."""
-
-
-def _summary(lat: list[float]) -> dict:
-    return {"p50_ms": percentile(lat, 50), "p90_ms": percentile(lat, 90),
-            "p99_ms": percentile(lat, 99), "max_ms": max(lat) if lat else math.nan,
-            "over_2ms": sum(1 for x in lat if x > 2.0)}
 
 
 def latency_figures(node: Node, executor, params, states: list, rounds: int, results: dict

@@ -19,7 +19,6 @@ import datetime as dt
 import json
 import os
 import secrets
-import subprocess
 import sys
 from pathlib import Path
 
@@ -29,18 +28,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import nodes as B  # noqa: E402  (bench/nodes.py)
 
 MODES = {"synchronous": {}, "asynchronous": {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}}
-
-
-class ModeMonitor(B.Monitor):
-    """The installed monitor with extra environment variables."""
-
-    def __init__(self, ns: str, depth: int, car: bool, env: dict[str, str]) -> None:
-        popen = subprocess.Popen
-        B.subprocess.Popen = lambda args, **kw: popen(args, env={**os.environ, **env}, **kw)
-        try:
-            super().__init__(ns, depth, car)
-        finally:
-            B.subprocess.Popen = popen
 
 
 def main(argv=None) -> int:
@@ -61,7 +48,7 @@ def main(argv=None) -> int:
         for car in (False, True):
             for i in range(args.rounds):
                 for mode, env in MODES.items():
-                    monitor = ModeMonitor(f"/mode{secrets.token_hex(3)}", 1000, car, env)
+                    monitor = B.Monitor(f"/mode{secrets.token_hex(3)}", 1000, car, env)
                     streams, key = B.car_streams(monitor, states, 1000.0, params) if car \
                         else B.vehicle_state_streams(monitor, states)
                     run = B.latency_run(node, executor, monitor, streams, 1000.0, 1000, key)
